@@ -18,11 +18,11 @@ __version__ = "0.1.0"
 # public name -> module that defines it
 _EXPORTS = {
     "read": "aekit.io.read",
-    "pick": "aekit.pick",
+    "pick": "aekit.pickers",
     "detect_hits": "aekit.hits",
     "hit_features": "aekit.features",
     "build_events": "aekit.events",
-    "activity": "aekit.activity",
+    "activity": "aekit.windows",
     "fit_power_law": "aekit.fit",
     "PowerLawFit": "aekit.fit",
     "synthesize": "aekit.synth",
