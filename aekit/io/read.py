@@ -1,0 +1,300 @@
+"""``aekit.read``: recorder files (any ObsPy waveform format, Vallen ``.tradb``) to one Stream.
+
+Every Trace gets ``tr.stats.aekit`` (file, channel, record, layout, pretrigger, threshold_v,
+start_ns, t0_ns; see docs/reading.md) and is checked: zero-length traces, NaN/inf samples,
+non-positive sampling rates and mixed sampling rates in one file raise :class:`InputError` naming
+the file (or are dropped with a warning with ``errors="skip"``).
+
+Format detection is done here, not by ``obspy.read``: ObsPy's auto-detection includes the PICKLE
+format, and unpickling an untrusted file executes code. PICKLE is never read.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import warnings
+from collections.abc import Iterable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from obspy import Stream, Trace
+from obspy.core import AttribDict
+
+from aekit.errors import InputError, ParameterError
+
+__all__ = ["RECORDER_EXTENSIONS", "detect_format", "expand_paths", "read"]
+
+# extensions a directory is expanded to (case-insensitive); explicit file paths may have any name
+RECORDER_EXTENSIONS = frozenset(
+    {".tradb", ".mseed", ".miniseed", ".ms", ".sac", ".seg2", ".sg2", ".wav", ".gse", ".gse2",
+     ".ascii", ".tspair", ".slist", ".segy", ".sgy", ".su"}
+)
+_REFUSED = frozenset({"PICKLE"})  # executing untrusted content
+_LAYOUTS = ("triggered", "continuous")
+
+
+class ReadWarning(UserWarning):
+    """A trace was dropped (``errors="skip"``) or a file needed a workaround."""
+
+
+def expand_paths(paths: str | os.PathLike[str] | Iterable[str | os.PathLike[str]]) -> list[Path]:
+    """Expand files and directories (recursively, by :data:`RECORDER_EXTENSIONS`) to files.
+
+    Raises
+    ------
+    InputError
+        A path does not exist, or a directory holds no recorder file.
+    """
+    if isinstance(paths, (str, os.PathLike)):
+        paths = [paths]
+    out: list[Path] = []
+    for p in paths:
+        p = Path(p)
+        if p.is_dir():
+            found = sorted(
+                f for f in p.rglob("*")
+                if f.is_file() and f.suffix.lower() in RECORDER_EXTENSIONS
+                and not f.name.startswith(".")
+            )
+            if not found:
+                raise InputError(
+                    f"{p}: directory holds no recorder file "
+                    f"({', '.join(sorted(RECORDER_EXTENSIONS))})"
+                )
+            out.extend(found)
+        elif p.exists():
+            out.append(p)
+        else:
+            raise InputError(f"{p}: no such file or directory")
+    if not out:
+        raise InputError("no input files given")
+    return out
+
+
+def detect_format(path: str | os.PathLike[str]) -> str:
+    """Name of the ObsPy waveform format of ``path`` (``TRADB`` included, PICKLE never).
+
+    Raises
+    ------
+    InputError
+        No reader recognises the file.
+    """
+    from obspy.core.util.base import ENTRY_POINTS
+    from obspy.core.util.misc import buffered_load_entry_point
+
+    from aekit.io.tradb import is_tradb
+
+    path = Path(path)
+    if is_tradb(path):
+        return "TRADB"
+    for name, ep in ENTRY_POINTS["waveform"].items():
+        if name in _REFUSED or name == "TRADB":
+            continue
+        try:
+            is_format = buffered_load_entry_point(
+                ep.dist.name, f"obspy.plugin.waveform.{name}", "isFormat"
+            )
+            if is_format(str(path)):
+                return name
+        except Exception:  # a broken isFormat of one plugin must not stop detection
+            continue
+    raise InputError(f"{path}: unknown format (not a waveform file ObsPy or aekit can read)")
+
+
+def _read_one(path: Path, fmt: str | None, kwargs: dict[str, Any]) -> tuple[Stream, str]:
+    import obspy
+
+    if not path.exists():
+        raise InputError(f"{path}: no such file")
+    if path.is_dir():
+        raise InputError(f"{path}: is a directory")
+    if path.stat().st_size == 0:
+        raise InputError(f"{path}: file is empty")
+    name = fmt.upper() if fmt else detect_format(path)
+    if name in _REFUSED:
+        raise ParameterError(f"format: {name} is refused (reading it would execute file content)")
+    kw = dict(kwargs)
+    if name == "SAC":
+        # ObsPy rounds the float32 SAC interval to microseconds: 10 MHz reads back as 0 Hz
+        kw.setdefault("round_sampling_interval", False)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # readers warn on corrupt records; we check below
+            st = obspy.read(str(path), format=name, **kw)
+    except InputError:
+        raise
+    except (Exception, MemoryError) as exc:  # every reader has its own exception types
+        text = str(exc).strip().splitlines()
+        short = text[0][:160] if text else type(exc).__name__
+        raise InputError(f"{path}: cannot read as {name} ({type(exc).__name__}: {short})") from exc
+    return st, name
+
+
+def _channel_numbers(st: Stream) -> list[int]:
+    """1-based channel number per trace: digits of the channel code when distinct, else order."""
+    ids = [tr.id for tr in st]
+    uniq = list(dict.fromkeys(ids))
+    nums: dict[str, int] = {}
+    for tr in st:
+        seg2 = getattr(tr.stats, "seg2", None)
+        code = str(seg2.get("CHANNEL_NUMBER", "")) if seg2 else ""
+        m = re.search(r"(\d+)$", code or tr.stats.channel or tr.stats.location or "")
+        if m:
+            nums.setdefault(tr.id, int(m.group(1)))
+    if len(nums) == len(uniq) and len(set(nums.values())) == len(uniq) and min(nums.values()) > 0:
+        return [nums[i] for i in ids]
+    order = {tid: k + 1 for k, tid in enumerate(sorted(uniq))}
+    return [order[i] for i in ids]
+
+
+def _annotate(st: Stream, path: Path, layout: str | None, pretrigger: int | None) -> None:
+    """Fill ``stats.aekit`` of ObsPy-format traces (tradb traces carry it already)."""
+    if layout not in (None, *_LAYOUTS):
+        raise ParameterError(f"layout: expected triggered or continuous, got {layout!r}")
+    lay = layout or "continuous"
+    chans = _channel_numbers(st)
+    starts = [tr.stats.starttime.ns for tr in st]
+    t0 = min(starts) if starts else 0
+    order = np.argsort(np.asarray(starts, dtype=np.int64), kind="stable")
+    rec = np.empty(len(st), dtype=np.int64)
+    rec[order] = np.arange(1, len(st) + 1)
+    for k, tr in enumerate(st):
+        tr.stats.aekit = AttribDict(
+            {"file": str(path), "channel": int(chans[k]),
+             "record": int(rec[k]) if lay == "triggered" else -1, "layout": lay,
+             "pretrigger": int(pretrigger or 0) if lay == "triggered" else 0,
+             "threshold_v": float("nan"), "start_ns": int(starts[k]), "t0_ns": int(t0)}
+        )
+
+
+def _problem(tr: Trace) -> str | None:
+    a = tr.stats.aekit
+    fs = tr.stats.sampling_rate
+    if not np.isfinite(fs) or fs <= 0:
+        return f"sampling rate {fs} Hz is not positive"
+    if tr.stats.npts == 0:
+        return "zero-length trace"
+    data = tr.data
+    if data.dtype.kind == "f":
+        bad = ~np.isfinite(data)
+        if bad.any():
+            return (f"{int(bad.sum())} NaN/inf samples of {data.size} "
+                    f"(first at sample {int(np.argmax(bad))})")
+    del a
+    return None
+
+
+def _where(tr: Trace) -> str:
+    a = tr.stats.aekit
+    rec = f" record {a.record}" if a.record >= 0 else ""
+    return f"{a.file}: channel {a.channel}{rec}"
+
+
+def _check(st: Stream, path: Path, errors: str, allow_mixed_rates: bool) -> Stream:
+    keep: list[Trace] = []
+    for tr in st:
+        msg = _problem(tr)
+        if msg is None:
+            keep.append(tr)
+        elif errors == "raise":
+            raise InputError(f"{_where(tr)}: {msg}")
+        else:
+            warnings.warn(f"{_where(tr)}: {msg}; trace dropped", ReadWarning, stacklevel=3)
+    if not keep:
+        raise InputError(f"{path}: no usable trace")
+    rates = sorted({tr.stats.sampling_rate for tr in keep})
+    if len(rates) > 1 and not allow_mixed_rates:
+        raise InputError(
+            f"{path}: mixed sampling rates {', '.join(f'{r:g}' for r in rates)} Hz in one file "
+            "(pass allow_mixed_rates=True to accept)"
+        )
+    return Stream(keep)
+
+
+def read(
+    paths: str | os.PathLike[str] | Iterable[str | os.PathLike[str]],
+    format: str | None = None,
+    *,
+    layout: str | None = None,
+    pretrigger: int | None = None,
+    errors: str = "raise",
+    allow_mixed_rates: bool = False,
+    headonly: bool = False,
+    **kwargs: Any,
+) -> Stream:
+    """Read recorder files into one Stream with ``tr.stats.aekit`` on every Trace.
+
+    Parameters
+    ----------
+    paths : path-like or iterable of path-like
+        Files or directories (expanded recursively to files with a recorder extension, see
+        :data:`RECORDER_EXTENSIONS`).
+    format : str, optional
+        ObsPy format name (``"MSEED"``, ``"SAC"``, ``"SEG2"``, ``"TRADB"``, ...); detected per
+        file when omitted. ``"PICKLE"`` is refused.
+    layout : {"triggered", "continuous"}, optional
+        For ObsPy formats: ``"continuous"`` (default) treats traces as continuous streams
+        (record -1); ``"triggered"`` treats each trace as one record (record = 1-based index in
+        start-time order, pretrigger from ``pretrigger``). For ``.tradb`` the default is the
+        file's own layout (records, joined when gap-free); ``"triggered"`` / ``"continuous"``
+        force it.
+    pretrigger : int, optional
+        Pretrigger length in samples for triggered ObsPy-format traces (0 when unknown).
+    errors : {"raise", "skip"}
+        A bad trace (zero length, NaN/inf samples, bad sampling rate) raises, or is dropped
+        with a :class:`ReadWarning`.
+    allow_mixed_rates : bool
+        Accept different sampling rates within one file.
+    headonly : bool
+        Read headers only (no samples, no sample checks).
+    **kwargs
+        Passed to the format's reader.
+
+    Returns
+    -------
+    Stream
+        Traces of all files in input order. Samples: float64 volts for ``.tradb``; ObsPy
+        formats keep their units (as float64). Times: ``stats.aekit.start_ns`` (int ns).
+
+    Raises
+    ------
+    InputError
+        Missing, empty, truncated, corrupt or unknown-format file, or a bad trace.
+    ParameterError
+        Bad ``layout``, ``errors`` or refused ``format``.
+    """
+    if errors not in ("raise", "skip"):
+        raise ParameterError(f"errors: expected 'raise' or 'skip', got {errors!r}")
+    if layout not in (None, *_LAYOUTS):
+        raise ParameterError(f"layout: expected triggered or continuous, got {layout!r}")
+    if pretrigger is not None and (int(pretrigger) != pretrigger or pretrigger < 0):
+        raise ParameterError(f"pretrigger: expected a non-negative integer, got {pretrigger!r}")
+    out = Stream()
+    for path in expand_paths(paths):
+        kw = dict(kwargs)
+        if headonly:
+            kw["headonly"] = True
+        fmt = format.upper() if format else None
+        if fmt == "TRADB" or (fmt is None and path.suffix.lower() == ".tradb"):
+            from aekit.io.tradb import read_tradb
+
+            st = read_tradb(path, layout=layout or "auto", **kw)
+        else:
+            st, name = _read_one(path, fmt, kw)
+            if name != "TRADB":
+                _annotate(st, path, layout, pretrigger)
+            elif layout is not None:
+                from aekit.io.tradb import read_tradb
+
+                st = read_tradb(path, layout=layout, **kw)
+        if not len(st):
+            raise InputError(f"{path}: file holds no trace")
+        for tr in st:
+            if tr.data.dtype != np.float64:
+                tr.data = tr.data.astype(np.float64)
+        if not headonly:
+            st = _check(st, path, errors, allow_mixed_rates)
+        out.extend(st.traces)
+    return out
