@@ -44,7 +44,7 @@ from aekit.batch_parts import (
     part_path,
     write_part,
 )
-from aekit.errors import InputError, ParameterError
+from aekit.errors import InputError, NotAvailableError, ParameterError
 from aekit.tables import versions, write_json, write_table
 
 __all__ = ["FAILURE_COLUMNS", "ProcessSummary", "detect_file", "expand_inputs", "process"]
@@ -250,14 +250,18 @@ def _groups(specs: list[dict[str, Any]], n_workers: int, dask: bool) -> list[lis
 def _events_and_activity(
     hits: pd.DataFrame, window: float, load: Any
 ) -> tuple[pd.DataFrame, pd.DataFrame]:
-    import aekit
-    from aekit import windows
-
-    events = aekit.build_events(hits)
-    load_curve = load
-    if isinstance(load, (str, os.PathLike)):
-        load_curve = windows.read_load_curve(load)
-    activity = aekit.activity(hits, events, window=window, load=load_curve)
+    try:
+        from aekit.events import build_events
+        from aekit.windows import activity as window_activity
+        from aekit.windows import read_load_curve
+    except ModuleNotFoundError as exc:
+        raise NotAvailableError(
+            f"events/activity: {exc.name} has not landed yet (the per-file parts are kept; "
+            "rerun to resume)"
+        ) from exc
+    events = build_events(hits)
+    load_curve = read_load_curve(load) if isinstance(load, (str, os.PathLike)) else load
+    activity = window_activity(hits, events, window=window, load=load_curve)
     return events, activity
 
 

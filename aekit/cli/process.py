@@ -2,14 +2,25 @@
 
 from __future__ import annotations
 
-from aekit.cli._common import FMT, not_available, positive_float, positive_int
+import importlib
+import os
+import sys
+
+from aekit.cli._common import FMT, positive_float, positive_int
+from aekit.errors import ParameterError
+
+# A custom per-file task "module:function" (same signature as aekit.batch.detect_file); used by
+# the tests to run the CLI on a stand-in chain, and by users with their own reader/picker chain.
+TASK_ENV = "AEKIT_PROCESS_TASK"
 
 
 def register(sub):
     p = sub.add_parser(
         "process",
         help="read recorder files, pick onsets, measure hits, build events and activity",
-        description="Writes OUTDIR/hits.parquet, events.parquet, activity.csv and failures.csv.",
+        description="Writes OUTDIR/hits.parquet, events.parquet, activity.csv, failures.csv and "
+        "summary.json (per-file parts under OUTDIR/parts/; a rerun resumes). Exit code 3 when "
+        "some inputs failed (listed in failures.csv).",
         formatter_class=FMT,
     )
     p.add_argument("inputs", nargs="+", metavar="INPUT",
@@ -23,11 +34,49 @@ def register(sub):
     p.add_argument("--load", default=None,
                    help="load curve CSV (time and displacement or strain, force)")
     p.add_argument("--workers", type=positive_int, default=1,
-                   help="local worker processes (1 runs in-process)")
-    p.add_argument("--scheduler", default=None, help="address of an existing dask scheduler")
+                   help="local dask worker processes (1 runs in-process, without dask)")
+    p.add_argument("--scheduler", default=None,
+                   help="address of an existing dask scheduler (default: $DASK_SCHEDULER_ADDRESS)")
+    p.add_argument("--scheduler-file", default=None,
+                   help="scheduler file of an existing dask cluster")
+    p.add_argument("--retries", type=int, default=1,
+                   help="extra attempts for an input that fails")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
     return p
 
 
+def _task_from_env():
+    spec = os.environ.get(TASK_ENV)
+    if not spec:
+        return None
+    mod, _, name = spec.partition(":")
+    try:
+        return getattr(importlib.import_module(mod), name)
+    except (ImportError, AttributeError) as exc:
+        raise ParameterError(f"{TASK_ENV}={spec}: cannot import the task ({exc})") from exc
+
+
 def run(args) -> int:
-    not_available("process", 4)
-    return 2
+    from aekit.batch import process
+
+    if args.scheduler and args.workers > 1:
+        raise ParameterError("--workers and --scheduler: give one of them, not both")
+    summary = process(
+        args.inputs,
+        args.output,
+        picker=args.picker,
+        threshold_db=args.threshold_db,
+        window=args.window,
+        load=args.load,
+        workers=args.workers,
+        scheduler=args.scheduler,
+        scheduler_file=args.scheduler_file,
+        progress=False if args.no_progress else None,
+        retries=args.retries,
+        task=_task_from_env(),
+    )
+    print(f"aekit process: {summary.line()} -> {args.output}")
+    if summary.n_failed:
+        print(f"aekit process: {summary.n_failed} input(s) failed, see "
+              f"{summary.outputs['failures']}", file=sys.stderr)
+    return summary.exit_code
