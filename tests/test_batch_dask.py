@@ -1,0 +1,140 @@
+"""aekit.process on a real dask LocalCluster (two worker processes on loopback).
+
+Same tables as the in-process run (byte for byte), a worker killed in the middle of a batch
+(its tasks rerun elsewhere), and an input that kills its worker every time (listed as failed,
+the batch completes).
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+distributed = pytest.importorskip("distributed")
+import cloudpickle  # noqa: E402  (installed with distributed)
+import dask  # noqa: E402
+
+from aekit.batch import process  # noqa: E402
+from aekit.batch_testing import (  # noqa: E402
+    simple_post,
+    slow_threshold_hits,
+    threshold_hits,
+    write_mseed_files,
+)
+
+# the crash task below lives in this test module: ship it by value to the workers
+cloudpickle.register_pickle_by_value(sys.modules[__name__])
+
+N_FILES = 16
+OUTPUTS = ("hits.parquet", "events.parquet", "activity.csv", "failures.csv")
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    # one lost worker per task is tolerated, a second one gives KilledWorker (faster test)
+    with dask.config.set({"distributed.scheduler.allowed-failures": 1}):
+        cl = distributed.LocalCluster(
+            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+            host="127.0.0.1", silence_logs=50,
+        )
+    with distributed.Client(cl) as client:
+        yield client
+    cl.close()
+
+
+@pytest.fixture(scope="module")
+def recs(tmp_path_factory) -> list[Path]:
+    return write_mseed_files(tmp_path_factory.mktemp("recs"), N_FILES, seed=5)
+
+
+def _run(inputs, out, **kw):
+    kw.setdefault("task", threshold_hits)
+    kw.setdefault("post", simple_post)
+    kw.setdefault("window", 0.01)
+    kw.setdefault("progress", False)
+    return process(inputs, out, **kw)
+
+
+@pytest.fixture(scope="module")
+def reference(recs, tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("ref")
+    assert _run(recs, out).exit_code == 0
+    return out
+
+
+def _same(a: Path, b: Path) -> None:
+    for name in OUTPUTS:
+        assert (a / name).read_bytes() == (b / name).read_bytes(), name
+
+
+def _wait_workers(client, n=2, timeout=60.0):
+    client.wait_for_workers(n, timeout=timeout)
+
+
+def test_two_workers_give_the_in_process_tables(cluster, recs, reference, tmp_path):
+    _wait_workers(cluster)
+    summary = _run(recs, tmp_path, scheduler=cluster)
+    assert summary.backend == "dask" and summary.n_failed == 0
+    _same(tmp_path, reference)
+    # through the address too (a fresh client is opened and closed by process)
+    addr = cluster.scheduler.address
+    again = _run(recs, tmp_path / "b", scheduler=addr)
+    assert again.backend == "dask"
+    _same(tmp_path / "b", reference)
+
+
+def test_killed_worker_mid_batch_gives_the_same_tables(cluster, recs, reference, tmp_path):
+    _wait_workers(cluster)
+    pids = cluster.run(os.getpid)
+    assert len(pids) == 2
+    victim = sorted(pids.values())[0]
+    parts = tmp_path / "parts"
+    killed = threading.Event()
+
+    def killer():
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:
+            if parts.is_dir() and len(list(parts.glob("*.parquet"))) >= 3:
+                os.kill(victim, signal.SIGKILL)
+                killed.set()
+                return
+            time.sleep(0.01)
+
+    th = threading.Thread(target=killer, daemon=True)
+    th.start()
+    summary = _run(recs, tmp_path, scheduler=cluster, task=slow_threshold_hits)
+    th.join()
+    assert killed.is_set()
+    assert summary.n_failed == 0 and summary.n_files == N_FILES
+    assert len(list(parts.glob("*.parquet"))) == N_FILES
+    # the slow task computes the same hits as the plain one: byte-identical tables
+    _same(tmp_path, reference)
+    _wait_workers(cluster)  # the nanny restarted the victim
+    assert victim not in cluster.run(os.getpid).values()
+
+
+def crash_task(path, settings):
+    """Kills its worker process on rec_00004 (like a decoder segfault); else the stand-in."""
+    if path.endswith("rec_00004.mseed"):
+        os._exit(13)
+    return threshold_hits(path, settings)
+
+
+@pytest.mark.slow
+def test_input_that_kills_its_worker_is_listed_and_the_rest_completes(
+    cluster, recs, reference, tmp_path
+):
+    _wait_workers(cluster)
+    summary = _run(recs, tmp_path, scheduler=cluster, task=crash_task)
+    assert summary.n_failed == 1 and summary.exit_code == 3
+    row = summary.failures.iloc[0]
+    assert row["file"].endswith("rec_00004.mseed")
+    assert row["error_type"] == "KilledWorker"
+    assert len(list((tmp_path / "parts").glob("*.parquet"))) == N_FILES - 1
+    _wait_workers(cluster)
