@@ -312,7 +312,9 @@ def build_report(
         report["hit_amplitude"] = hit_amp.to_dict()
     if true_fit is not None:
         rows.append(("truth: event peak amplitude", true_fit.fit))
-    _fig("exponents", figures.exponent_figure(rows), stem, made)
+    # a synthetic run from the cdm catalog: the model's size law D(s) = 1/s has exponent 1
+    model = 1.0 if true_fit is not None else None
+    _fig("exponents", figures.exponent_figure(rows, model_value=model), stem, made)
     sections.append(Section("exponents", "Exponents against δ = 1.15", figure_html(
         "exponents", made["exponents"],
         "Fitted exponents with their intervals; the grey band is the paper's amplitude "

@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
+from matplotlib.ticker import FuncFormatter, MultipleLocator, NullFormatter
 
 from aekit.tables import atomic_path
 
@@ -246,6 +247,9 @@ def distribution_figure(
                            lambda d: 1e-6 * 10 ** (np.asarray(d) / 20)),
             )
             top.set_xlabel("dB_AE (re 1 µV)")
+            top.xaxis.set_major_locator(MultipleLocator(10))
+            top.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:.0f}"))
+            top.xaxis.set_minor_formatter(NullFormatter())
     if note:
         fig.suptitle(note, fontsize=9)
     return fig

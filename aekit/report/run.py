@@ -72,7 +72,7 @@ class Run:
             "files": c.get("files"),
             "hits": c.get("hits", len(self.hits)),
             "events": c.get("events", len(self.events)),
-            "failures": c.get("failures", len(self.failures)),
+            "failures": c.get("failures", c.get("failed", len(self.failures))),
         }
         if out["files"] is None:
             out["files"] = int(self.hits["file"].nunique()) if "file" in self.hits else 0
