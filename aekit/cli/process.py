@@ -9,9 +9,11 @@ import sys
 from aekit.cli._common import FMT, positive_float, positive_int
 from aekit.errors import ParameterError
 
-# A custom per-file task "module:function" (same signature as aekit.batch.detect_file); used by
-# the tests to run the CLI on a stand-in chain, and by users with their own reader/picker chain.
+# Plug-in hooks "module:function": a per-file task (signature of aekit.batch.detect_file) and a
+# post step (hits, window, load) -> (events, activity). The tests run the CLI on the stand-in
+# chain through them; users can plug in their own reader/picker chain the same way.
 TASK_ENV = "AEKIT_PROCESS_TASK"
+POST_ENV = "AEKIT_PROCESS_POST"
 
 
 def register(sub):
@@ -45,15 +47,15 @@ def register(sub):
     return p
 
 
-def _task_from_env():
-    spec = os.environ.get(TASK_ENV)
+def _hook(env: str):
+    spec = os.environ.get(env)
     if not spec:
         return None
     mod, _, name = spec.partition(":")
     try:
         return getattr(importlib.import_module(mod), name)
-    except (ImportError, AttributeError) as exc:
-        raise ParameterError(f"{TASK_ENV}={spec}: cannot import the task ({exc})") from exc
+    except (ImportError, AttributeError, ValueError) as exc:
+        raise ParameterError(f"{env}={spec}: cannot import it ({exc})") from exc
 
 
 def run(args) -> int:
@@ -73,7 +75,8 @@ def run(args) -> int:
         scheduler_file=args.scheduler_file,
         progress=False if args.no_progress else None,
         retries=args.retries,
-        task=_task_from_env(),
+        task=_hook(TASK_ENV),
+        post=_hook(POST_ENV),
     )
     print(f"aekit process: {summary.line()} -> {args.output}")
     if summary.n_failed:
