@@ -1,0 +1,522 @@
+"""Per-hit acoustic-emission features, vectorised over all hits (ASTM E1316 / EN 1330-9).
+
+Definitions follow ``spec/signals.md`` section 2 exactly; each feature has one function here.
+All functions work on one flat 1-D sample array ``x`` (volts) and per-hit sample ranges, so a
+2-D block of triggered records (flattened row by row) and segments of one long continuous
+trace are measured by the same code, without a Python loop over samples or hits: sums use
+``np.add.reduceat`` over the concatenated hit samples, first/last threshold exceedances use
+``np.searchsorted`` on the exceedance positions.
+
+Conventions
+-----------
+- A hit's signal runs from its first sample with ``|v| >= thr`` (*signal start*) to the last
+  such sample before the first gap between exceedances longer than HDT (*signal end*); both
+  ends are included in every integral (rectangle rule, ``dt = 1/fs``).
+- Counts are rising crossings of ``+thr``: samples ``k`` in [start, end] with
+  ``v[k] >= thr`` and ``v[k-1] < thr``; the start sample counts if ``v[start] >= +thr``
+  (no hysteresis; Vallen hardware counts ~0.3-1.5 % fewer on the sample data, see
+  docs/features.md).
+- The peak is the largest ``|v|`` in [start, end]; with a peak definition time PDT the search
+  stops at the first new maximum that is not exceeded within PDT (Vallen's PDT), earliest
+  sample on ties.
+- 1 eu = 1e-14 V^2 s (Vallen); dB_AE = 20 log10(A / 1 uV).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from aekit.errors import ParameterError
+
+__all__ = [
+    "EU_V2S",
+    "amplitude_db",
+    "clipped",
+    "counts",
+    "duration_s",
+    "energy_eu",
+    "hit_features",
+    "interpolated_peak",
+    "noise_window_stop",
+    "peak",
+    "rise_time_s",
+    "rms_v",
+    "segment_features",
+    "signal_bounds",
+    "signal_strength_vs",
+    "snr_db",
+]
+
+EU_V2S = 1e-14  # 1 energy unit (Vallen eu) in V^2 s
+_UV = 1e-6  # reference of dB_AE: 1 microvolt at the sensor
+
+
+# ----------------------------------------------------------------------------- segment helpers
+def _ranges(start: np.ndarray, stop: np.ndarray) -> np.ndarray:
+    """Concatenation of ``arange(start[i], stop[i])`` for all i (empty where stop <= start)."""
+    n = np.maximum(stop - start, 0)
+    total = int(n.sum())
+    if total == 0:
+        return np.zeros(0, dtype=np.int64)
+    off = np.cumsum(n) - n
+    # position within the concatenation minus the segment offset, plus the segment start
+    return np.arange(total, dtype=np.int64) + np.repeat(start - off, n)
+
+
+def _seg_reduce(
+    ufunc: np.ufunc, values: np.ndarray, lengths: np.ndarray, empty: float
+) -> np.ndarray:
+    """``ufunc.reduce`` over consecutive segments of ``values`` (``empty`` for empty ones)."""
+    out = np.full(len(lengths), empty, dtype=np.result_type(values.dtype, np.float64))
+    nonempty = lengths > 0
+    if not nonempty.any():
+        return out
+    off = (np.cumsum(lengths) - lengths)[nonempty]
+    # reduceat reduces values[off[i]:off[i+1]]; only non-empty segments are passed, so the
+    # offsets are strictly increasing and the last one runs to the end of values
+    out[nonempty] = ufunc.reduceat(values, off)
+    return out
+
+
+def _seg_sum(values: np.ndarray, lengths: np.ndarray) -> np.ndarray:
+    """Sums of consecutive segments of ``values`` with the given lengths (0 for empty ones)."""
+    return _seg_reduce(np.add, values, lengths, 0.0)
+
+
+# ----------------------------------------------------------------------------- definitions
+def amplitude_db(amplitude_v: np.ndarray | float) -> np.ndarray:
+    """Peak amplitude in dB_AE: ``20 log10(A / 1 uV)``; ``A`` in volts at the sensor."""
+    a = np.asarray(amplitude_v, dtype=np.float64)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return 20.0 * np.log10(a / _UV)
+
+
+def snr_db(amplitude_v: np.ndarray, rms_noise_v: np.ndarray) -> np.ndarray:
+    """Signal-to-noise ratio ``20 log10(A / rms_noise)`` in dB (NaN where the RMS is unknown)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return 20.0 * np.log10(np.asarray(amplitude_v, float) / np.asarray(rms_noise_v, float))
+
+
+def duration_s(start: np.ndarray, end: np.ndarray, fs: float) -> np.ndarray:
+    """Duration ``(end - start) / fs`` in seconds between first and last exceedance (samples)."""
+    return (np.asarray(end) - np.asarray(start)) / float(fs)
+
+
+def rise_time_s(start: np.ndarray, peak_index: np.ndarray, fs: float) -> np.ndarray:
+    """Rise time ``(peak - start) / fs`` in seconds from the first exceedance to the peak."""
+    return (np.asarray(peak_index) - np.asarray(start)) / float(fs)
+
+
+def energy_eu(x: np.ndarray, fs: float, start: np.ndarray, end: np.ndarray) -> np.ndarray:
+    """Energy ``sum(v^2) / fs`` over samples [start, end] (inclusive), in eu (1e-14 V^2 s).
+
+    ``x`` in volts. Equals the Mistras absolute energy in aJ on 10 kOhm.
+    """
+    ok = end >= start
+    out = np.full(len(start), np.nan)
+    idx = _ranges(start[ok], end[ok] + 1)
+    out[ok] = _seg_sum(np.square(x[idx]), (end - start + 1)[ok]) / (fs * EU_V2S)
+    return out
+
+
+def signal_strength_vs(x: np.ndarray, fs: float, start: np.ndarray, end: np.ndarray) -> np.ndarray:
+    """Signal strength (MARSE) ``sum(|v|) / fs`` over samples [start, end], in V s.
+
+    This rectified area is the paper's AE "energy" (integral of the amplitude after the onset).
+    """
+    ok = end >= start
+    out = np.full(len(start), np.nan)
+    idx = _ranges(start[ok], end[ok] + 1)
+    out[ok] = _seg_sum(np.abs(x[idx]), (end - start + 1)[ok]) / fs
+    return out
+
+
+def rms_v(x: np.ndarray, start: np.ndarray, stop: np.ndarray, min_samples: int = 8) -> np.ndarray:
+    """RMS ``sqrt(mean(v^2))`` in volts over the half-open windows [start, stop).
+
+    Windows with fewer than ``min_samples`` samples give NaN (too short to mean anything).
+    """
+    start = np.maximum(np.asarray(start, np.int64), 0)
+    stop = np.minimum(np.asarray(stop, np.int64), len(x))
+    n = np.maximum(stop - start, 0)
+    ok = n >= min_samples
+    out = np.full(len(start), np.nan)
+    idx = _ranges(start[ok], stop[ok])
+    out[ok] = np.sqrt(_seg_sum(np.square(x[idx]), n[ok]) / n[ok])
+    return out
+
+
+def counts(
+    x: np.ndarray, threshold_v: np.ndarray | float, start: np.ndarray, end: np.ndarray
+) -> np.ndarray:
+    """Counts: rising crossings of ``+threshold_v`` in samples [start, end] (int64).
+
+    A sample ``k > start`` counts when ``v[k] >= thr > v[k-1]``; the start sample counts when
+    ``v[start] >= thr`` (the hit opened on a positive excursion). No hysteresis.
+    """
+    ok = end >= start
+    out = np.zeros(len(start), dtype=np.int64)
+    if not ok.any():
+        return out
+    s, e = start[ok], end[ok]
+    thr = np.broadcast_to(np.asarray(threshold_v, float), start.shape)[ok]
+    n = e - s + 1
+    idx = _ranges(s, e + 1)
+    y = x[idx]
+    t = np.repeat(thr, n)
+    up = y >= t
+    rise = np.empty(len(y), dtype=bool)
+    rise[0] = up[0]
+    rise[1:] = up[1:] & ~up[:-1]
+    first = np.cumsum(n) - n
+    rise[first] = up[first]  # the previous sample belongs to another hit: count v[start] >= thr
+    out[ok] = _seg_sum(rise.astype(np.int64), n).astype(np.int64)
+    return out
+
+
+def signal_bounds(
+    x: np.ndarray,
+    threshold_v: np.ndarray | float,
+    start: np.ndarray,
+    stop: np.ndarray,
+    hdt_samples: float = np.inf,
+) -> tuple[np.ndarray, np.ndarray]:
+    """First and last exceedance ``|v| >= thr`` of the hit that opens in each window.
+
+    Parameters
+    ----------
+    x : ndarray
+        Samples in volts (1-D).
+    threshold_v : float or ndarray
+        Threshold in volts, scalar or one per window.
+    start, stop : ndarray of int
+        Half-open sample windows [start, stop) to search (disjoint).
+    hdt_samples : float
+        Hit definition time in samples (Vallen DDT): the hit ends at the last exceedance before
+        the first gap between exceedances longer than this. ``inf``: last exceedance in window.
+
+    Returns
+    -------
+    (first, last) : ndarray of int64
+        Sample indices into ``x``; ``-1`` for both where the window has no exceedance.
+    """
+    start = np.asarray(start, np.int64)
+    stop = np.asarray(stop, np.int64)
+    thr = np.broadcast_to(np.asarray(threshold_v, float), start.shape)
+    idx = _ranges(start, stop)
+    n = np.maximum(stop - start, 0)
+    above = np.abs(x[idx]) >= np.repeat(thr, n)
+    pos = idx[above]  # exceedance positions in x, increasing within each window
+    seg = np.repeat(np.arange(len(start)), n)[above]
+    first = np.full(len(start), -1, dtype=np.int64)
+    last = np.full(len(start), -1, dtype=np.int64)
+    if len(pos) == 0:
+        return first, last
+    # windows are disjoint but need not be sorted: work in concatenation order
+    off = np.cumsum(n) - n
+    cpos = np.flatnonzero(above)  # positions in the concatenation (sorted)
+    j0 = np.searchsorted(cpos, off)
+    j1 = np.searchsorted(cpos, off + n) - 1  # last exceedance inside the window
+    has = j1 >= j0
+    # a run of exceedances ends where the next one is more than HDT later or in another window
+    brk = np.ones(len(pos), dtype=bool)
+    brk[:-1] = (np.diff(pos) > hdt_samples) | (np.diff(seg) != 0)
+    bi = np.flatnonzero(brk)
+    jb = bi[np.searchsorted(bi, j0[has])]
+    first[has] = pos[j0[has]]
+    last[has] = pos[np.minimum(jb, j1[has])]
+    return first, last
+
+
+def peak(
+    x: np.ndarray,
+    start: np.ndarray,
+    end: np.ndarray,
+    pdt_samples: float = np.inf,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Peak sample index and peak amplitude ``|v|`` (volts) in [start, end] of each hit.
+
+    With a finite peak definition time (samples) the search stops at the first new running
+    maximum that is not exceeded within PDT; ties resolve to the earliest sample. Hits with
+    ``end < start`` give index -1 and NaN.
+    """
+    start = np.asarray(start, np.int64)
+    end = np.asarray(end, np.int64)
+    ok = end >= start
+    index = np.full(len(start), -1, dtype=np.int64)
+    value = np.full(len(start), np.nan)
+    if not ok.any():
+        return index, value
+    s, e = start[ok], end[ok]
+    n = e - s + 1
+    idx = _ranges(s, e + 1)
+    a = np.abs(x[idx])
+    scale = float(a.max()) or 1.0
+    h = np.repeat(np.arange(len(s)), n)
+    # segmented running maximum: hit h lives in [2h, 2h+1] after scaling, so the maximum never
+    # leaks across hits (relative resolution ~ 2 n_hits * 1e-16, far below any ADC step)
+    v = a / scale + 2.0 * h
+    run = np.maximum.accumulate(v)
+    new = np.empty(len(v), dtype=bool)
+    new[0] = True
+    new[1:] = v[1:] > run[:-1]  # strictly larger: earliest sample wins ties
+    first = np.cumsum(n) - n
+    new[first] = True
+    rec = np.flatnonzero(new)
+    rh = h[rec]
+    # stop at record k if the next record of the same hit comes later than PDT
+    stop = np.ones(len(rec), dtype=bool)
+    stop[:-1] = (np.diff(rec) > pdt_samples) | (np.diff(rh) != 0)
+    si = np.flatnonzero(stop)
+    k0 = np.searchsorted(rec, first)
+    pk = rec[si[np.searchsorted(si, k0)]]
+    index[ok] = idx[pk]
+    value[ok] = a[pk]
+    return index, value
+
+
+def _interp_matrix(half: int, steps: int) -> tuple[np.ndarray, np.ndarray]:
+    """Kaiser-windowed sinc weights evaluating offsets in [-1, 1] from taps -half..half."""
+    d = np.linspace(-1.0, 1.0, 2 * steps + 1)
+    k = np.arange(-half, half + 1)
+    u = d[:, None] - k[None, :]
+    # Kaiser window evaluated continuously, I0(beta sqrt(1-(u/L)^2)) / I0(beta), wide enough
+    # (L = half + 1) that every offset within one sample keeps all taps inside it
+    L = half + 1.0
+    arg = np.clip(1.0 - (u / L) ** 2, 0.0, None)
+    win = np.i0(8.6 * np.sqrt(arg)) / np.i0(8.6)
+    return d, np.sinc(u) * win
+
+
+_INTERP = _interp_matrix(16, 32)
+
+
+def interpolated_peak(
+    x: np.ndarray, peak_index: np.ndarray, lo: np.ndarray, hi: np.ndarray
+) -> np.ndarray:
+    """Band-limited (windowed-sinc) estimate of the true peak ``|v|`` near each sampled peak.
+
+    Evaluates the Kaiser-windowed sinc interpolant (32 taps each side) on a 1/32-sample grid
+    within one sample of ``peak_index``; samples outside [lo, hi] (the record or trace) are
+    treated as 0. Returns volts, never below the sampled peak. At 150 kHz sampled at 500 kHz
+    the sampled peak can lose 41 %; this recovers it to < 1 % (tests/test_features.py).
+    """
+    _, m = _INTERP
+    half = (m.shape[1] - 1) // 2
+    p = np.asarray(peak_index, np.int64)
+    out = np.full(len(p), np.nan)
+    ok = p >= 0
+    if not ok.any():
+        return out
+    taps = p[ok, None] + np.arange(-half, half + 1)[None, :]
+    inside = (taps >= np.asarray(lo)[ok, None]) & (taps <= np.asarray(hi)[ok, None])
+    w = np.where(inside, x[np.clip(taps, 0, len(x) - 1)], 0.0)
+    est = np.abs(w @ m.T).max(axis=1)
+    out[ok] = np.maximum(est, np.abs(x[p[ok]]))
+    return out
+
+
+def clipped(
+    x: np.ndarray,
+    start: np.ndarray,
+    end: np.ndarray,
+    peak_v: np.ndarray,
+    clip_v: float | np.ndarray | None = None,
+    run: int = 3,
+) -> np.ndarray:
+    """Whether a hit has saturated samples (flagged, not rejected).
+
+    With ``clip_v`` (the recorder's full-scale voltage): any ``|v| >= clip_v`` in [start, end].
+    Without: a run of ``run`` or more consecutive samples at exactly the peak ``|v|`` while the
+    peak is at least 256 quantisation steps (smallest non-zero sample difference in the hit),
+    so that the flat top of a coarsely quantised sine near threshold is not mistaken for
+    clipping.
+    """
+    start = np.asarray(start, np.int64)
+    end = np.asarray(end, np.int64)
+    ok = end >= start
+    out = np.zeros(len(start), dtype=bool)
+    if not ok.any():
+        return out
+    s, e = start[ok], end[ok]
+    n = e - s + 1
+    idx = _ranges(s, e + 1)
+    a = np.abs(x[idx])
+    if clip_v is not None:
+        c = np.broadcast_to(np.asarray(clip_v, float), start.shape)[ok]
+        out[ok] = _seg_sum((a >= np.repeat(c, n)).astype(np.int64), n) > 0
+        return out
+    pk = np.repeat(np.asarray(peak_v, float)[ok], n)
+    at = a == pk
+    # run of `run` equal samples: count positions k with at[k..k+run-1] all true, same hit
+    h = np.repeat(np.arange(len(s)), n)
+    win = at.copy()
+    for j in range(1, run):  # loop over the run length (3), not over samples
+        nxt = np.zeros(len(at), dtype=bool)
+        nxt[:-j] = at[j:] & (h[j:] == h[:-j])
+        win &= nxt
+    has_run = _seg_sum(win.astype(np.int64), n) > 0
+    dif = np.abs(np.diff(x[idx]))
+    dif = np.where(dif > 0, dif, np.inf)[h[1:] == h[:-1]]  # differences within each hit
+    step = _seg_reduce(np.minimum, dif, n - 1, np.inf)
+    out[ok] = has_run & (np.asarray(peak_v, float)[ok] >= 256.0 * step)
+    return out
+
+
+# ----------------------------------------------------------------------------- records
+def segment_features(
+    x: np.ndarray,
+    fs: float,
+    threshold_v: float | np.ndarray,
+    start: np.ndarray,
+    stop: np.ndarray,
+    *,
+    noise_start: np.ndarray | None = None,
+    noise_stop: np.ndarray | None = None,
+    hdt_samples: float = np.inf,
+    pdt_samples: float = np.inf,
+    interpolate: bool = False,
+    clip_v: float | np.ndarray | None = None,
+) -> dict[str, np.ndarray]:
+    """Features of the hit that opens in each window [start, stop) of one flat sample array.
+
+    The common core of :func:`hit_features` (records) and :func:`aekit.hits.detect_hits`
+    (continuous traces). ``x`` in volts, windows and noise windows in sample indices of ``x``
+    (disjoint hit windows), HDT/PDT in samples. Returns arrays keyed by the hit-table column
+    names plus ``first``, ``last`` and ``peak`` (absolute sample indices, -1 without a hit).
+    """
+    start = np.asarray(start, np.int64)
+    stop = np.asarray(stop, np.int64)
+    thr = np.broadcast_to(np.asarray(threshold_v, float), start.shape)
+    first, last = signal_bounds(x, thr, start, stop, hdt_samples)
+    pk_i, pk_v = peak(x, first, last, pdt_samples)
+    sampled = pk_v
+    if interpolate:
+        pk_v = interpolated_peak(x, pk_i, start, stop - 1)
+    has = first >= 0
+    if noise_start is None or noise_stop is None:
+        noise = np.full(len(start), np.nan)
+    else:
+        noise = rms_v(x, noise_start, noise_stop)
+    return {
+        "first": first,
+        "last": last,
+        "peak": pk_i,
+        "amplitude_v": pk_v,
+        "amplitude_db": amplitude_db(pk_v),
+        "energy_eu": energy_eu(x, fs, first, last),
+        "signal_strength_vs": signal_strength_vs(x, fs, first, last),
+        "duration_s": np.where(has, duration_s(first, last, fs), np.nan),
+        "rise_time_s": np.where(has, rise_time_s(first, pk_i, fs), np.nan),
+        "counts": counts(x, thr, first, last),
+        "rms_noise_v": noise,
+        "snr_db": snr_db(pk_v, noise),
+        "clipped": clipped(x, first, last, sampled, clip_v),
+    }
+
+
+def noise_window_stop(
+    start_sample: np.ndarray,
+    length: np.ndarray,
+    pretrigger: np.ndarray | int = 0,
+    onset: np.ndarray | None = None,
+) -> np.ndarray:
+    """End (exclusive, samples in the record) of the pretrigger-noise window [0, stop).
+
+    ``stop = min(pretrigger if > 0, floor(onset) if finite, first exceedance if any)``: the
+    noise window never reaches into the burst.
+    """
+    stop = np.where(np.asarray(start_sample) >= 0, start_sample, length).astype(float)
+    pre = np.broadcast_to(np.asarray(pretrigger, np.int64), stop.shape)
+    stop = np.where(pre > 0, np.minimum(stop, pre), stop)
+    if onset is not None:
+        on = np.asarray(onset, float)
+        stop = np.where(np.isfinite(on), np.minimum(stop, np.floor(on)), stop)
+    return np.maximum(stop, 0).astype(np.int64)
+
+
+def hit_features(
+    data: np.ndarray,
+    fs: float,
+    threshold_v: float | np.ndarray,
+    *,
+    lengths: np.ndarray | None = None,
+    onset: np.ndarray | None = None,
+    pretrigger: int | np.ndarray = 0,
+    hdt_s: float | None = None,
+    pdt_s: float | None = None,
+    interpolate: bool = False,
+    clip_v: float | np.ndarray | None = None,
+) -> pd.DataFrame:
+    """Features of one hit per triggered record, vectorised over all records.
+
+    Parameters
+    ----------
+    data : ndarray, shape (n_records, n_samples) or (n_samples,)
+        Samples in volts; shorter records padded at the end (see ``lengths``).
+    fs : float
+        Sampling rate in Hz.
+    threshold_v : float or ndarray
+        Detection threshold in volts (scalar or one per record), > 0.
+    lengths : ndarray of int, optional
+        Valid samples per record (default: all).
+    onset : ndarray of float, optional
+        Picked onset per record (samples, NaN unknown); the noise window ends before it.
+    pretrigger : int or ndarray
+        Pretrigger samples (0 unknown); the noise window is [0, min(pretrigger, onset, start)).
+    hdt_s, pdt_s : float, optional
+        Hit definition time and peak definition time in seconds (None: whole record).
+    interpolate : bool
+        Refine the peak amplitude by band-limited interpolation (rise time stays on samples).
+    clip_v : float or ndarray, optional
+        Full-scale voltage for the ``clipped`` flag (else the plateau heuristic of `clipped`).
+
+    Returns
+    -------
+    DataFrame
+        One row per record: start_sample, end_sample, peak_sample (int, in the record; -1
+        when no sample reaches the threshold), amplitude_v, amplitude_db, energy_eu,
+        signal_strength_vs, duration_s, rise_time_s, counts, rms_noise_v, snr_db, clipped.
+    """
+    data = np.asarray(data, dtype=np.float64)
+    if data.ndim == 1:
+        data = data[None, :]
+    if data.ndim != 2:
+        raise ParameterError(f"data: expected 1-D or 2-D samples, got {data.ndim}-D")
+    if not fs > 0:
+        raise ParameterError(f"fs: must be > 0 Hz, got {fs}")
+    thr = np.broadcast_to(np.asarray(threshold_v, float), (data.shape[0],))
+    if not np.all(thr > 0):
+        raise ParameterError("threshold_v: must be > 0 volts for every record")
+    n_rec, n_smp = data.shape
+    x = data.ravel()
+    row0 = np.arange(n_rec, dtype=np.int64) * n_smp
+    ln = np.full(n_rec, n_smp, np.int64) if lengths is None else np.asarray(lengths, np.int64)
+    if np.any(ln > n_smp) or np.any(ln < 0):
+        raise ParameterError(f"lengths: must lie in [0, {n_smp}] samples")
+    hdt = np.inf if hdt_s is None else hdt_s * fs
+    pdt = np.inf if pdt_s is None else pdt_s * fs
+    f = segment_features(
+        x,
+        fs,
+        thr,
+        row0,
+        row0 + ln,
+        hdt_samples=hdt,
+        pdt_samples=pdt,
+        interpolate=interpolate,
+        clip_v=clip_v,
+    )
+    s_rel = np.where(f["first"] >= 0, f["first"] - row0, -1)
+    stop = noise_window_stop(s_rel, ln, pretrigger, onset)
+    f["rms_noise_v"] = rms_v(x, row0, row0 + stop)
+    f["snr_db"] = snr_db(f["amplitude_v"], f["rms_noise_v"])
+    has = f["first"] >= 0
+    out = {
+        "start_sample": s_rel,
+        "end_sample": np.where(has, f["last"] - row0, -1),
+        "peak_sample": np.where(has, f["peak"] - row0, -1),
+    }
+    out.update({k: v for k, v in f.items() if k not in ("first", "last", "peak")})
+    return pd.DataFrame(out)
