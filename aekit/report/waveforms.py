@@ -106,7 +106,6 @@ def example_waveforms(
             continue
         fs = float(tr.stats.sampling_rate)
         data = np.asarray(tr.data, dtype=float)
-        start_ns = int(tr.stats.aekit.get("start_ns", 0))
         onset = float(row.get("onset_sample", np.nan))
         offset = 0
         if rec < 0 and np.isfinite(onset):
@@ -122,8 +121,9 @@ def example_waveforms(
             notes.append(f"{f} ch {ch} rec {rec}: pick failed ({exc})")
             pk, quality = float("nan"), 0.0
         truth = None
-        if int(idx) in arrival:
-            truth = (arrival[int(idx)] - start_ns) * fs / 1e9 - offset
+        if int(idx) in arrival and np.isfinite(onset):
+            # relative to the hit's own onset: independent of how start times were stored
+            truth = onset + (arrival[int(idx)] - int(row["onset_ns"])) * fs / 1e9
         thr = float(row.get("threshold_v", np.nan))
         amp = float(row["amplitude_v"])
         waves.append(
