@@ -1,0 +1,126 @@
+"""MiniSEED writer for synthetic records, only where the format round-trips.
+
+MiniSEED v2 stores record start times to 1 us: at 2, 5 or 10 MHz ObsPy reads a written
+trace back split into pieces (spec signals.md section 1). This writer therefore accepts only
+sampling rates that divide 1 MHz, so that every sample time is a whole number of
+microseconds, and it reads each file back and compares samples, sampling rate and start
+time (to the nanosecond) before renaming it into place.
+
+Traces: network ``AE``, station ``CHnn`` (nn = channel number, at least two digits),
+location empty, channel code ``HNZ``; samples float32 volts (FLOAT32 encoding), equal to
+what the ``.tradb`` of the same run decodes to (int16 counts times the same LSB).
+Triggered mode writes one trace per record; continuous mode one trace per channel.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+from pathlib import Path
+
+import numpy as np
+
+from aekit.errors import OutputError, ParameterError
+
+__all__ = ["MseedWriter", "check_mseed_rate", "station_code"]
+
+
+def check_mseed_rate(fs: float) -> int:
+    """Return fs as int if MiniSEED round-trips it (fs divides 1 MHz), else raise."""
+    fs_int = round(float(fs)) if np.isfinite(fs) else 0
+    if fs_int != fs or fs_int < 1 or 1_000_000 % fs_int:
+        raise ParameterError(
+            f"fs: MiniSEED stores start times to 1 us and reads {fs:g} Hz traces back split or "
+            "shifted; use format='tradb' or a rate that divides 1 MHz (1e6, 500e3, 250e3, ...)"
+        )
+    return fs_int
+
+
+def station_code(channel: int) -> str:
+    """SEED station code of a channel: ``CH01`` .. ``CH999`` (5 characters at most)."""
+    if not 1 <= channel <= 999:
+        raise ParameterError(f"channel {channel}: MiniSEED station codes allow channels 1..999")
+    return f"CH{channel:02d}"
+
+
+class MseedWriter:
+    """Collect records, write one MiniSEED file, verify it by reading back, rename into place.
+
+    Same ``write`` signature as :class:`~aekit.synth.tradb_write.TradbWriter`.
+    """
+
+    def __init__(
+        self, path: str | os.PathLike[str], lsb_v: float, fs: float, layout: str = "triggered"
+    ) -> None:
+        self.path = Path(path)
+        self.fs = check_mseed_rate(fs)
+        self.lsb = np.float32(lsb_v)
+        self.layout = layout
+        self.tmp = self.path.with_name(f".{self.path.stem}.{os.getpid()}.tmp.mseed")
+        self._pieces: list[tuple[int, int, np.ndarray]] = []  # (channel, start_sample, volts)
+        self.n_written = 0
+
+    def write(self, start_sample, trai, channel, pretrigger, threshold_counts, counts) -> None:
+        """Keep the records (float32 volts); they are written at :meth:`close`."""
+        volts = np.multiply(counts, self.lsb, dtype=np.float32)
+        for s, c, row in zip(np.asarray(start_sample).tolist(), np.asarray(channel).tolist(),
+                             volts, strict=True):
+            self._pieces.append((int(c), int(s), row))
+        self.n_written += len(volts)
+
+    def _traces(self) -> list[tuple[int, int, np.ndarray]]:
+        if self.layout != "continuous":
+            return self._pieces
+        out = []  # consecutive chunks of a channel become one trace
+        for c in sorted({p[0] for p in self._pieces}):
+            parts = sorted((p for p in self._pieces if p[0] == c), key=lambda p: p[1])
+            out.append((c, parts[0][1], np.concatenate([p[2] for p in parts])))
+        return out
+
+    def close(self) -> Path:
+        from obspy import Stream, Trace, UTCDateTime, read
+
+        traces = self._traces()
+        ns_per_sample = 1_000_000_000 // self.fs
+        st = Stream()
+        for c, s, data in traces:
+            tr = Trace(data=np.ascontiguousarray(data, dtype=np.float32))
+            tr.stats.network, tr.stats.station, tr.stats.channel = "AE", station_code(c), "HNZ"
+            tr.stats.sampling_rate = float(self.fs)
+            tr.stats.starttime = UTCDateTime(ns=s * ns_per_sample)
+            st.append(tr)
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            st.write(str(self.tmp), format="MSEED", encoding="FLOAT32")
+            back = read(str(self.tmp), format="MSEED")
+        except OSError as exc:
+            self.abort()
+            raise OutputError(f"{self.path}: cannot write MiniSEED ({exc})") from exc
+        ok = len(back) == len(st) and all(
+            a.stats.starttime.ns == b.stats.starttime.ns
+            and a.stats.sampling_rate == b.stats.sampling_rate
+            and a.stats.station == b.stats.station
+            and np.array_equal(a.data, b.data)
+            for a, b in zip(st, back, strict=True)
+        )
+        if not ok:
+            self.abort()
+            raise OutputError(
+                f"{self.path}: MiniSEED read back differs from what was written "
+                f"({len(back)} traces for {len(st)}); not written"
+            )
+        os.replace(self.tmp, self.path)
+        return self.path
+
+    def abort(self) -> None:
+        with contextlib.suppress(OSError):
+            self.tmp.unlink()
+
+    def __enter__(self) -> MseedWriter:
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if exc_type is None:
+            self.close()
+        else:
+            self.abort()
