@@ -1,0 +1,117 @@
+"""Shared pieces of the pickers: input checks, cumulative-sum AIC, windows, sub-sample fits."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from aekit.errors import ParameterError
+
+TINY = 1e-300
+
+
+def as_records(data: object, fs: float, *, min_samples: int = 16) -> tuple[np.ndarray, bool]:
+    """Return ``data`` as a C-contiguous float64 (records x samples) array and whether it was 1-D.
+
+    Raises
+    ------
+    ParameterError
+        Not numeric, not 1-D/2-D, fewer than ``min_samples`` samples, or a bad ``fs``.
+    """
+    try:
+        fs_ok = bool(np.isfinite(fs) and fs > 0)
+    except TypeError:
+        fs_ok = False
+    if not fs_ok:
+        raise ParameterError(f"fs: expected a positive sampling rate in Hz, got {fs!r}")
+    try:
+        x = np.asarray(data, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ParameterError(f"data: not a numeric array ({exc})") from None
+    if x.ndim not in (1, 2):
+        raise ParameterError(f"data: expected 1-D (one record) or 2-D (records x samples), "
+                             f"got shape {x.shape}")
+    one = x.ndim == 1
+    x = np.ascontiguousarray(x[None, :] if one else x)
+    if x.shape[1] < min_samples:
+        raise ParameterError(f"data: {x.shape[1]} samples per record, need >= {min_samples}")
+    return x, one
+
+
+def samples(seconds: float, fs: float, name: str, *, minimum: int = 1) -> int:
+    """Convert a window length in seconds to samples (>= minimum)."""
+    if not (np.isfinite(seconds) and seconds > 0):
+        raise ParameterError(f"{name}: expected a positive duration in s, got {seconds!r}")
+    return max(round(seconds * fs), minimum)
+
+
+def bad_rows(x: np.ndarray) -> np.ndarray:
+    """Rows with a non-finite sample or no variation (no onset can be picked there)."""
+    finite = np.isfinite(x).all(axis=1)
+    flat = np.zeros(x.shape[0], dtype=bool)
+    flat[finite] = np.ptp(x[finite], axis=1) == 0
+    return ~finite | flat
+
+
+def aic_curve(x: np.ndarray) -> np.ndarray:
+    """Maeda's AIC for every split, from cumulative sums: O(n) per record.
+
+    ``AIC[:, j]`` is for the split k = j + 1: ``k log var(x[:k]) + (n - k - 1) log var(x[k:])``
+    (k = 1 .. n - 1), so the onset (first sample of the second segment) is ``argmin + 1``.
+    Means are removed first so that the one-pass variances do not cancel catastrophically.
+    """
+    n = x.shape[1]
+    x = x - x.mean(axis=1, keepdims=True)
+    c1 = np.cumsum(x, axis=1)
+    c2 = np.cumsum(x * x, axis=1)
+    k = np.arange(1, n, dtype=np.float64)
+    s1, s2 = c1[:, :-1], c2[:, :-1]
+    r1, r2 = c1[:, -1:] - s1, c2[:, -1:] - s2
+    v1 = s2 / k - (s1 / k) ** 2
+    v2 = r2 / (n - k) - (r1 / (n - k)) ** 2
+    floor = 1e-24 * (c2[:, -1:] / n) + TINY  # a segment of exact zeros must not give -inf
+    return k * np.log(np.maximum(v1, floor)) + (n - k - 1) * np.log(np.maximum(v2, floor))
+
+
+def parabolic(curve: np.ndarray, j: np.ndarray) -> np.ndarray:
+    """Vertex offset in (-0.5, 0.5) of the parabola through curve[j-1], curve[j], curve[j+1]."""
+    r = np.arange(curve.shape[0])
+    jm = np.clip(j - 1, 0, curve.shape[1] - 1)
+    jp = np.clip(j + 1, 0, curve.shape[1] - 1)
+    a, b, c = curve[r, jm], curve[r, j], curve[r, jp]
+    den = a - 2.0 * b + c
+    with np.errstate(invalid="ignore", divide="ignore"):
+        off = np.where(np.isfinite(den) & (den > 0), 0.5 * (a - c) / den, 0.0)
+    return np.clip(np.nan_to_num(off), -0.5, 0.5)
+
+
+def windows(x: np.ndarray, start: np.ndarray, width: int) -> np.ndarray:
+    """Rows ``x[i, start[i] : start[i] + width]`` (indices clipped into the record)."""
+    idx = start.astype(np.int64)[:, None] + np.arange(width)[None, :]
+    return np.take_along_axis(x, np.clip(idx, 0, x.shape[1] - 1), axis=1)
+
+
+def first_crossing(cf: np.ndarray, level: np.ndarray | float, start: int = 0) -> np.ndarray:
+    """Sub-sample index where ``cf`` first reaches ``level`` at or after ``start`` (NaN if never).
+
+    Linear interpolation between the last sample below and the first at or above the level.
+    """
+    level = np.broadcast_to(np.asarray(level, dtype=np.float64), (cf.shape[0],))[:, None]
+    above = cf[:, start:] >= level
+    hit = above.any(axis=1)
+    i = np.argmax(above, axis=1) + start
+    r = np.arange(cf.shape[0])
+    prev = cf[r, np.maximum(i - 1, 0)]
+    cur = cf[r, i]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        frac = np.where(cur > prev, (level[:, 0] - prev) / (cur - prev), 1.0)
+    out = i - 1 + np.clip(frac, 0.0, 1.0)
+    # a crossing at the very first searched sample has no sample below it: onset not seen
+    out = np.where(hit & (i > max(start, 0)) & (above[:, 0] == 0), out, np.nan)
+    return out
+
+
+def log_quality(value: np.ndarray, low: float, high: float) -> np.ndarray:
+    """Quality in [0, 1]: 0 at ``low``, 1 at ``high``, logarithmic in between."""
+    with np.errstate(invalid="ignore", divide="ignore"):
+        q = np.log(np.maximum(value, TINY) / low) / np.log(high / low)
+    return np.clip(np.nan_to_num(q, nan=0.0), 0.0, 1.0)

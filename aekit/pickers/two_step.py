@@ -1,0 +1,204 @@
+"""Two-step picker after Kurz, Grosse & Reinhardt (2005): band-pass, detect, windowed AIC, correct.
+
+1. Causal band-pass (Butterworth, default 50-400 kHz, one pole pair per edge): removes most of the
+   white noise outside the AE band (about 11 dB at fs = 10 MHz) without putting anything ahead
+   of the onset (a zero-phase filter would ring before it and pull picks early).
+2. Fast detector: energy ratio of the filtered record on blocks of samples (one pass over the
+   data, then a ratio on the short block sequence); its peak locates the burst to a block.
+3. Windowed AIC (Maeda, cumulative sums) on the filtered samples around the detection, with a
+   parabola through the minimum for a sub-sample onset.
+4. Calibrated delay correction: the causal filter delays the onset and the AIC sees the filtered
+   burst only once it emerges from the noise, so the raw pick is late by a delay that depends on
+   the SNR. The delay is calibrated by running steps 1-3 on noise-free-to-noisy synthetic
+   reference bursts (:func:`aekit.pickers.synthetic_burst`, 150 kHz, tau 100 us unless ``burst``
+   says otherwise) and interpolated at the record's SNR measured after filtering. It is exact for
+   bursts of the calibrated shape; for other shapes pass ``burst=dict(f0=..., tau=..., rise=...)``
+   or ``correction="constant"`` (the high-SNR delay only).
+5. Quality checks: no detection above ``min_ratio``, an AIC minimum on the window edge, too little
+   noise before the pick or a filtered SNR under ``min_snr_db`` give NaN.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import numpy as np
+
+from aekit.errors import ParameterError
+from aekit.pickers._common import aic_curve, bad_rows, log_quality, parabolic, samples, windows
+
+_CAL_SNR_DB = np.arange(-3.0, 61.0, 3.0)  # raw SNR grid of the calibration (dB)
+_CAL_RECORDS = 64
+_CAL_SEED = 20050538  # fixed: the calibration is part of the method, not of the data
+
+
+@lru_cache(maxsize=32)
+def _filter(fs: float, lo: float, hi: float, order: int) -> tuple[np.ndarray, np.ndarray]:
+    from scipy import signal
+
+    if not (0 < lo < hi):
+        raise ParameterError(f"band: expected 0 < low < high Hz, got ({lo}, {hi})")
+    if hi >= 0.5 * fs:
+        raise ParameterError(f"band: high edge {hi} Hz is not below Nyquist ({0.5 * fs} Hz)")
+    b, a = signal.butter(order, (lo, hi), btype="band", fs=fs)
+    return b, a
+
+
+def _stages(
+    x: np.ndarray, fs: float, lo: float, hi: float, order: int, L: int, block: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Steps 1-3: (uncorrected onset, detector peak ratio, filtered SNR in dB, window-edge flag)."""
+    from scipy import signal
+
+    m, n = x.shape
+    b, a = _filter(fs, lo, hi, order)
+    y = signal.lfilter(b, a, x, axis=1)
+    # step 2: block energies (one pass), energy ratio over Lb blocks on the short sequence
+    nb = n // block
+    yb = y[:, : nb * block].reshape(m, nb, block)
+    eb = np.einsum("ijk,ijk->ij", yb, yb)
+    cb = np.zeros((m, nb + 1))
+    np.cumsum(eb, axis=1, out=cb[:, 1:])
+    Lb = max(L // block, 1)
+    kb = np.arange(Lb, nb - Lb + 1)
+    after = cb[:, kb + Lb] - cb[:, kb]
+    before = cb[:, kb] - cb[:, kb - Lb]
+    floor = 1e-12 * cb[:, -1:] / nb + 1e-300
+    ratio = after / (before + floor)
+    jb = np.argmax(ratio, axis=1)
+    rows = np.arange(m)
+    peak = ratio[rows, jb]
+    coarse = kb[jb] * block
+    # step 3: AIC in [coarse - L/2, coarse + L/4 + 2 block) on the filtered samples (the energy
+    # ratio peaks a little early, where the 'after' window is all burst)
+    width = L // 2 + L // 4 + 2 * block
+    start = np.clip(coarse - L // 2, 0, n - width)
+    seg = windows(y, start, width)
+    curve = aic_curve(seg)
+    e = max(3, L // 50)
+    search = curve.copy()
+    search[:, : e - 1] = np.inf
+    search[:, width - 1 - e :] = np.inf
+    j = np.argmin(search, axis=1)
+    edge = (j <= e - 1) | (j >= width - 2 - e)
+    onset = start + j + 1 + parabolic(curve, j)
+    # filtered SNR (energy): mean block energy in the L after the pick over that before it
+    i0 = np.floor(onset).astype(np.int64)
+    nbefore = np.clip(i0 // block - 1, 0, nb)
+    nafter = np.clip(i0 // block + 1 + Lb, 0, nb)
+    noise = cb[rows, nbefore] / np.maximum(nbefore, 1)
+    sig = (cb[rows, nafter] - cb[rows, nafter - Lb]) / Lb
+    with np.errstate(divide="ignore", invalid="ignore"):
+        snr = 10.0 * np.log10(sig / noise)
+    snr = np.where((nbefore * block >= L) & (nafter - Lb > nbefore), snr, np.nan)
+    return onset, peak, snr, edge
+
+
+@lru_cache(maxsize=32)
+def _calibration(
+    fs: float, lo: float, hi: float, order: int, L: int, block: int,
+    f0: float, tau: float, rise: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Delay (samples) against filtered SNR (dB) for the reference burst, monotone in SNR."""
+    from aekit.pickers.synthetic import synthetic_burst
+
+    rng = np.random.default_rng(_CAL_SEED)
+    n = 8 * L + 4 * block
+    snr_f, delay = [], []
+    for snr in _CAL_SNR_DB:
+        on = n / 2 + rng.uniform(0.0, 1.0, _CAL_RECORDS)
+        x = synthetic_burst(n, fs, on, snr, rng, f0=f0, tau=tau, rise=rise)
+        p, _, s, edge = _stages(x, fs, lo, hi, order, L, block)
+        ok = ~edge & np.isfinite(s) & np.isfinite(p) & (np.abs(p - on) < L)
+        if ok.sum() < _CAL_RECORDS // 2:
+            continue
+        snr_f.append(np.median(s[ok]))
+        delay.append(np.median((p - on)[ok]))
+    if len(snr_f) < 2:
+        raise ParameterError("burst: the two-step calibration failed for this burst shape and band")
+    s_arr, d_arr = np.asarray(snr_f), np.asarray(delay)
+    order_ = np.argsort(s_arr)
+    s_arr, d_arr = s_arr[order_], d_arr[order_]
+    # the delay can only shrink as the SNR grows: enforce it against calibration noise
+    d_arr = np.minimum.accumulate(d_arr)
+    return s_arr, d_arr
+
+
+def two_step_pick(
+    x: np.ndarray,
+    fs: float,
+    *,
+    band: tuple[float, float] = (50e3, 400e3),
+    order: int = 1,
+    window_s: float = 20e-6,
+    block_s: float | None = None,
+    min_ratio: float = 4.0,
+    min_snr_db: float = 3.0,
+    correction: str = "calibrated",
+    burst: dict | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Two-step onset (Kurz et al. 2005 style); see the module docstring for the steps.
+
+    Parameters
+    ----------
+    band : (float, float)
+        Band-pass edges, Hz.
+    order : int
+        Butterworth order per edge (1: the onset stays sharp; higher orders delay and smear it).
+    window_s : float
+        Detector window and AIC window scale L, s (default 20 us = 200 samples at 10 MHz).
+    block_s : float, optional
+        Block length of the detector, s (default L / 12).
+    min_ratio : float
+        Minimum detector energy ratio; filtered white noise reaches ~3.5 (99th percentile).
+    min_snr_db : float
+        Minimum filtered SNR (mean power in the window L after the pick over the mean noise
+        power before it), dB.
+    correction : {"calibrated", "constant", "none"}
+        Delay correction: SNR-dependent calibrated delay, its high-SNR value only, or none.
+    burst : dict, optional
+        Reference burst for the calibration: keys f0 (Hz), tau (s), rise (s).
+
+    Returns
+    -------
+    onset, quality : ndarray
+        Sub-sample onset (NaN when rejected); quality from the detector ratio (0 at
+        ``min_ratio``, 1 at 100 times it) scaled down when the filtered SNR is within 6 dB of
+        ``min_snr_db``.
+    """
+    lo, hi = (float(v) for v in band)
+    if int(order) != order or not 1 <= order <= 8:
+        raise ParameterError(f"order: expected an integer 1 .. 8, got {order!r}")
+    if correction not in ("calibrated", "constant", "none"):
+        raise ParameterError(
+            f"correction: expected calibrated, constant or none, got {correction!r}"
+        )
+    if not (np.isfinite(min_ratio) and min_ratio > 1):
+        raise ParameterError(f"min_ratio: expected > 1, got {min_ratio!r}")
+    n = x.shape[1]
+    L = samples(window_s, fs, "window_s", minimum=8)
+    block = (max(L // 12, 1) if block_s is None
+             else samples(block_s, fs, "block_s", minimum=1))
+    if block > L:
+        raise ParameterError(f"block_s: must not exceed window_s ({block} > {L} samples)")
+    if 3 * L + 2 * block > n:
+        raise ParameterError(
+            f"window_s: {L} samples needs records of >= {3 * L + 2 * block} samples, got {n}"
+        )
+    onset, peak, snr, edge = _stages(x, fs, lo, hi, int(order), L, block)
+    if correction != "none":
+        shape = {"f0": 150e3, "tau": 100e-6, "rise": 0.0, **(burst or {})}
+        unknown = set(shape) - {"f0", "tau", "rise"}
+        if unknown:
+            raise ParameterError(f"burst: unknown keys {sorted(unknown)} (use f0, tau, rise)")
+        cs, cd = _calibration(fs, lo, hi, int(order), L, block,
+                              float(shape["f0"]), float(shape["tau"]), float(shape["rise"]))
+        if correction == "constant":
+            onset = onset - cd[-1]
+        else:
+            onset = onset - np.interp(np.nan_to_num(snr, nan=cs[0]), cs, cd)
+    bad = edge | ~(peak >= min_ratio) | ~(snr >= min_snr_db) | bad_rows(x)
+    onset = np.where(bad, np.nan, onset)
+    q = log_quality(peak / min_ratio, 1.0, 100.0) * np.clip((snr - min_snr_db) / 6.0, 0.0, 1.0)
+    quality = np.where(bad, 0.0, np.nan_to_num(q))
+    return onset, quality
