@@ -6,9 +6,10 @@ sampling rates that divide 1 MHz, so that every sample time is a whole number of
 microseconds, and it reads each file back and compares samples, sampling rate and start
 time (to the nanosecond) before renaming it into place.
 
-Traces: network ``AE``, station ``CHnn`` (nn = channel number, at least two digits),
-location empty, channel code ``HNZ``; samples float32 volts (FLOAT32 encoding), equal to
-what the ``.tradb`` of the same run decodes to (int16 counts times the same LSB).
+Traces: network ``AE``, station ``SYN``, location empty, channel code = the channel number
+in three digits (``001``; aekit's reader takes the channel number from those digits);
+samples float32 volts (FLOAT32 encoding), equal to what the ``.tradb`` of the same run
+decodes to (int16 counts times the same LSB).
 Triggered mode writes one trace per record; continuous mode one trace per channel.
 """
 
@@ -22,7 +23,7 @@ import numpy as np
 
 from aekit.errors import OutputError, ParameterError
 
-__all__ = ["MseedWriter", "check_mseed_rate", "station_code"]
+__all__ = ["MseedWriter", "channel_code", "check_mseed_rate"]
 
 
 def check_mseed_rate(fs: float) -> int:
@@ -36,11 +37,11 @@ def check_mseed_rate(fs: float) -> int:
     return fs_int
 
 
-def station_code(channel: int) -> str:
-    """SEED station code of a channel: ``CH01`` .. ``CH999`` (5 characters at most)."""
+def channel_code(channel: int) -> str:
+    """SEED channel code of a channel number: ``001`` .. ``999`` (3 characters)."""
     if not 1 <= channel <= 999:
-        raise ParameterError(f"channel {channel}: MiniSEED station codes allow channels 1..999")
-    return f"CH{channel:02d}"
+        raise ParameterError(f"channel {channel}: MiniSEED channel codes allow channels 1..999")
+    return f"{channel:03d}"
 
 
 class MseedWriter:
@@ -85,7 +86,7 @@ class MseedWriter:
         st = Stream()
         for c, s, data in traces:
             tr = Trace(data=np.ascontiguousarray(data, dtype=np.float32))
-            tr.stats.network, tr.stats.station, tr.stats.channel = "AE", station_code(c), "HNZ"
+            tr.stats.network, tr.stats.station, tr.stats.channel = "AE", "SYN", channel_code(c)
             tr.stats.sampling_rate = float(self.fs)
             tr.stats.starttime = UTCDateTime(ns=s * ns_per_sample)
             st.append(tr)
@@ -96,10 +97,13 @@ class MseedWriter:
         except OSError as exc:
             self.abort()
             raise OutputError(f"{self.path}: cannot write MiniSEED ({exc})") from exc
+        # libmseed groups records by trace id when reading: compare in (id, start) order
+        st.traces.sort(key=lambda t: (t.id, t.stats.starttime.ns))
+        back.traces.sort(key=lambda t: (t.id, t.stats.starttime.ns))
         ok = len(back) == len(st) and all(
             a.stats.starttime.ns == b.stats.starttime.ns
             and a.stats.sampling_rate == b.stats.sampling_rate
-            and a.stats.station == b.stats.station
+            and a.stats.channel == b.stats.channel
             and np.array_equal(a.data, b.data)
             for a, b in zip(st, back, strict=True)
         )

@@ -15,7 +15,9 @@ Conventions (also in docs/synth.md):
   start at sample 0).
 - Time: the acquisition starts at 0 ns. Source time = round(time_s * 1e9) ns; arrival_ns =
   source + round(r / v * 1e9). Sample k of the acquisition is at k * 1e9 / fs ns; records
-  start on that grid and their .tradb Time is the start sample times 1e7 / fs ticks, exactly.
+  start on that grid. The .tradb Time of a record is its trigger instant (Vallen's and
+  vallenae's convention: the time of sample ``pretrigger``), trigger sample * 1e7 / fs ticks,
+  exactly; aekit.read maps it back to start_ns = trigger - pretrigger samples.
 - Randomness: one seed; the noise of the record (event i, channel c) comes from
   SeedSequence(entropy, spawn_key=(0, i, c)) with i the event's rank in time order, and the
   noise of chunk k of channel c of a continuous stream from spawn_key=(1, k, c). Splitting the

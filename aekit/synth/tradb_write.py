@@ -10,7 +10,7 @@ Records are inserted with one ``executemany`` in a transaction per chunk instead
 - ``TraDatabase.write`` stores ``int(time * timebase)``: the float product truncates, and
   for 6.4 % of the sample indices below 1e6 at 10 MHz (k / 1e7 * 1e7 < k) the record lands
   one tick (100 ns, one sample) early. Here Time is integer sample arithmetic:
-  ``start_sample * (timebase // fs)``, exact.
+  ``trigger_sample * (timebase // fs)``, exact.
 - it commits one transaction per record (~1 ms each on this machine), minutes for 32 000
   records; one transaction per chunk takes well under a second.
 
@@ -114,11 +114,13 @@ class TradbWriter:
         """Insert records (rows of ``counts``, int16) in one transaction.
 
         ``start_sample`` is the int64 index of each record's first sample since the start of
-        the acquisition (pretrigger included); Time = start_sample * ticks exactly.
+        the acquisition. Time is the trigger instant, the time of sample ``pretrigger`` of the
+        record (Vallen's convention, the one vallenae's time axis and aekit's reader use):
+        Time = (start_sample + pretrigger) * ticks, exactly.
         """
         counts = np.ascontiguousarray(counts, dtype=np.int16)
         n, ns = counts.shape
-        time = np.asarray(start_sample, dtype=np.int64) * self.ticks
+        time = (np.asarray(start_sample, dtype=np.int64) + np.asarray(pretrigger)) * self.ticks
         rows = zip(
             time.tolist(),
             np.asarray(trai).tolist(),
