@@ -21,7 +21,7 @@ import pandas as pd
 
 from aekit import __version__
 from aekit.errors import InputError
-from aekit.tables import read_metadata, read_table, write_table
+from aekit.tables import METADATA_KEY, atomic_path, read_metadata, read_table
 
 __all__ = [
     "HIT_ORDER",
@@ -73,8 +73,17 @@ def part_is_valid(path: str | os.PathLike[str], key: str) -> bool:
 def write_part(
     hits: pd.DataFrame, path: str | os.PathLike[str], *, key: str, file: str, t0_ns: int | None
 ) -> Path:
-    """Write one input's hits atomically, with the key, input and its t0 in the metadata."""
-    meta = {
+    """Write one input's hits atomically, with the key, input and its t0 in the metadata.
+
+    Not :func:`aekit.tables.write_table`: that stamps library versions into every file, and
+    looking them up costs ~25 ms per call (importlib.metadata), more than a small file's whole
+    processing. Parts are internal; the merged tables and summary.json carry the versions.
+    The metadata sits under the same key, so :func:`aekit.tables.read_table` reads parts.
+    """
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    payload = {
         "part": {
             "key": key,
             "file": file,
@@ -82,7 +91,13 @@ def write_part(
             "n_hits": len(hits),
         }
     }
-    return write_table(hits.reset_index(drop=True), path, metadata=meta)
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        table = pa.Table.from_pandas(hits.reset_index(drop=True), preserve_index=False)
+        meta = dict(table.schema.metadata or {})
+        meta[METADATA_KEY] = json.dumps(payload, sort_keys=True).encode()
+        pq.write_table(table.replace_schema_metadata(meta), tmp)
+    return path
 
 
 def _concat(frames: list[pd.DataFrame]) -> pd.DataFrame:

@@ -23,7 +23,13 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-__all__ = ["simple_post", "slow_threshold_hits", "threshold_hits", "write_mseed_files"]
+__all__ = [
+    "noop_task",
+    "simple_post",
+    "slow_threshold_hits",
+    "threshold_hits",
+    "write_mseed_files",
+]
 
 _START_NS = 1_700_000_000_000_000_000  # 2023-11-14T22:13:20Z, a round ms (MiniSEED keeps 100 us)
 
@@ -218,3 +224,14 @@ def simple_post(
         }
     )
     return events, activity
+
+
+def noop_task(path: str, settings: Mapping[str, Any]) -> tuple[pd.DataFrame, int]:
+    """A task that does no work (one stat call): measures the engine's per-file overhead."""
+    os.stat(path)
+    hits = pd.DataFrame({"file": pd.Series(dtype=object),
+                         "channel": pd.Series(dtype="int64"),
+                         "onset_ns": pd.Series(dtype="int64"),
+                         "onset_s": pd.Series(dtype="float64"),
+                         "energy_eu": pd.Series(dtype="float64")})
+    return hits, 0
