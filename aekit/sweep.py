@@ -424,3 +424,61 @@ def run_sweep(
                         seed_entropy=root.entropy if isinstance(root.entropy, int)
                         else str(root.entropy), outputs=outputs, elapsed_s=elapsed,
                         backend=executor.backend)
+
+
+# --------------------------------------------------------------------------- CLI adapter
+
+
+def add_sweep_arguments(p: Any) -> None:
+    """Add the sweep options to the ``aekit simulate`` parser."""
+    from aekit.cli._common import positive_int
+
+    g = p.add_argument_group(
+        "sweeps (with --sweep or --sweep-table, -o is an output directory: runs/, summary.csv)")
+    g.add_argument("--sweep", action="append", default=None, metavar="PARAM=v1,v2,...",
+                   help="sweep a parameter of cdm.Params (or m, the Weibull modulus); repeat "
+                   "for a grid (Cartesian product)")
+    g.add_argument("--sweep-table", default=None, metavar="FILE",
+                   help="CSV/Parquet table of parameter sets, one per row")
+    g.add_argument("--replicates", type=positive_int, default=1,
+                   help="runs per parameter set, each with its own child seed")
+    g.add_argument("--workers", type=positive_int, default=1,
+                   help="local dask worker processes (1 runs in-process, without dask)")
+    g.add_argument("--scheduler", default=None,
+                   help="address of an existing dask scheduler (default: $DASK_SCHEDULER_ADDRESS)")
+    g.add_argument("--scheduler-file", default=None,
+                   help="scheduler file of an existing dask cluster")
+    g.add_argument("--yes", action="store_true",
+                   help=f"run a sweep of more than {MAX_RUNS} runs")
+
+
+def wants_sweep(args: Any) -> bool:
+    """True when the ``aekit simulate`` arguments ask for a sweep."""
+    return bool(getattr(args, "sweep", None) or getattr(args, "sweep_table", None))
+
+
+def cli_run(args: Any) -> int:
+    """``aekit simulate --sweep ...``: run the sweep, print one line, return the exit code."""
+    import cdm
+
+    if args.sweep and args.sweep_table:
+        raise ParameterError("--sweep and --sweep-table: give one of them, not both")
+    if args.scheduler and args.workers > 1:
+        raise ParameterError("--workers and --scheduler: give one of them, not both")
+    changes: dict[str, Any] = {}
+    if getattr(args, "N0", None) is not None:
+        changes["N0"] = args.N0
+    if getattr(args, "K", None) is not None:
+        changes["K"] = _value(str(args.K))
+    base = cdm.Params.preset(args.preset, **changes)
+    grid = parse_sweep(args.sweep) if args.sweep else read_sweep_table(args.sweep_table)
+    out = Path(args.output)
+    if out.suffix.lower() in (".parquet", ".csv") and not out.is_dir():
+        raise ParameterError(f"-o {out}: a sweep writes a directory, not one catalog file")
+    res = run_sweep(
+        base, grid, out, replicates=args.replicates, eps_max=args.eps_max, seed=args.seed,
+        method=args.method, workers=args.workers, scheduler=args.scheduler,
+        scheduler_file=args.scheduler_file, yes=args.yes,
+    )
+    print(f"aekit simulate: {res.line()} -> {out}")
+    return res.exit_code
