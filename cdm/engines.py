@@ -1,0 +1,209 @@
+"""Monte Carlo engines: one line's history is a function of its birth strain and thresholds.
+
+Lines are independent under strain control (no load redistribution), so no lattice is needed.
+Each engine returns the raw events (unsorted) as arrays ``line``, ``eps``, ``k_before``, ``s``:
+
+- :func:`run_records` — exact for tau = 1 in O(N0 ln K): restructuring i of a line happens at
+  the running maximum of i.i.d. thresholds, so its events are the upper records of an i.i.d.
+  sequence. In cumulative-hazard space record values advance by Exp(1) and the number of
+  draws to the next record is geometric with success probability exp(-L) (spec section 5.1).
+- :func:`run_matrix` — exact for any tau in O(N0 K): draws all K thresholds of a line and
+  takes the running maximum (spec section 5.2).
+- :func:`run_stepped` — naive strain stepping with step d_eps, the independent check and the
+  benchmark baseline; it merges avalanches that fall into one step (a bias ~ d_eps).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from cdm.errors import NumericalError, ParameterError
+
+__all__ = ["make_births", "run_matrix", "run_records", "run_stepped"]
+
+_KMAX_INT = float(2**62)
+_CHUNK = 2_000_000  # threshold-matrix elements per chunk (16 MB of float64)
+
+
+def make_births(params: Any, kind: str = "stratified",
+                rng: np.random.Generator | None = None) -> np.ndarray:
+    """Birth strains eps* of the N0 lines (line id = index), dimensionless.
+
+    ``"stratified"``: eps*_i = -beta log1p(-(i + 1/2)/N0), reproducing N(eps) =
+    N0 (1 - exp(-eps/beta)) within half a line. ``"random"``: i.i.d. Exp(beta).
+    beta = 0: every line exists from eps = 0.
+    """
+    n = params.N0
+    if kind not in ("stratified", "random"):
+        raise ParameterError(f"births: expected 'stratified' or 'random', got {kind!r}")
+    if params.beta == 0:
+        return np.zeros(n)
+    if kind == "stratified":
+        return -params.beta * np.log1p(-(np.arange(n) + 0.5) / n)
+    if rng is None:
+        raise ParameterError("births: random births need a generator")
+    return rng.exponential(params.beta, n)
+
+
+def _strain(params: Any, y: np.ndarray) -> np.ndarray:
+    """Local strain x = eps_d y^(1/alpha) of the dimensionless threshold y."""
+    if params.alpha == 1.0:
+        return params.eps_d * y
+    return params.eps_d * y ** (1.0 / params.alpha)
+
+
+def _hazard_budget(params: Any, xmax: np.ndarray) -> np.ndarray:
+    """Cumulative hazard of the largest local strain each line reaches."""
+    with np.errstate(over="ignore"):
+        y = (np.maximum(xmax, 0.0) / params.eps_d) ** params.alpha
+    return params.disorder.cum_hazard(y)
+
+
+def run_records(params: Any, births: np.ndarray, eps_max: float, rng: np.random.Generator
+                ) -> dict[str, np.ndarray]:
+    """Exact records sampler for tau = 1 (see module docstring); vectorised over lines.
+
+    The loop runs over record rank (a few tens of rounds even for 1e6 lines), never over lines
+    or events. Geometric gaps are drawn in floating point, 1 + floor(E / -ln(1 - w)) with
+    E ~ Exp(1), and capped at K - n before any integer cast (integer samplers overflow for
+    tiny w).
+    """
+    if params.tau != 1.0:
+        raise ParameterError(f"method: 'records' is exact only for tau = 1, got {params.tau:g}")
+    K = float(params.K)
+    line = np.flatnonzero(births < eps_max)
+    Lmax = _hazard_budget(params, eps_max - births[line]) if math.isfinite(eps_max) \
+        else np.full(line.size, np.inf)
+    L = rng.standard_exponential(line.size)  # first draw is the first record
+    n = np.zeros(line.size)  # draws so far = restructurings before the event (float: exact)
+    keep = Lmax >= L
+    line, L, n, Lmax = line[keep], L[keep], n[keep], Lmax[keep]
+    out_line, out_L, out_k, out_s = [], [], [], []
+    while line.size:
+        with np.errstate(divide="ignore"):
+            # ln(1 - w), w = exp(-L) = P(next draw > L); log(-expm1) is exact for small L
+            log_fail = np.log(-np.expm1(-L))
+        gap = rng.standard_exponential(line.size)
+        gap /= log_fail
+        np.floor(-gap, out=gap)
+        gap += 1.0
+        s = np.minimum(gap, K - n, out=gap)
+        if not math.isfinite(K) and not (n + s < _KMAX_INT).all():
+            raise NumericalError(
+                "K = inf: a line restructures more than 2^62 times before eps_max; "
+                "lower eps_max (below eps_c) or give a finite K"
+            )
+        out_line.append(line)
+        out_L.append(L)
+        out_k.append(n)
+        out_s.append(s)
+        n = n + s
+        L = L + rng.standard_exponential(line.size)
+        alive = Lmax >= L
+        if math.isfinite(K):
+            alive &= n < K
+        line, L, n, Lmax = line[alive], L[alive], n[alive], Lmax[alive]
+    lines = np.concatenate(out_line) if out_line else np.zeros(0, np.int64)
+    Ls = np.concatenate(out_L) if out_L else np.zeros(0)
+    eps = births[lines] + _strain(params, params.disorder.hazard_inv(Ls))
+    return {
+        "line": lines.astype(np.int64, copy=False),
+        "eps": np.minimum(eps, eps_max),
+        "k_before": np.concatenate(out_k).astype(np.int64) if out_k else np.zeros(0, np.int64),
+        "s": np.concatenate(out_s).astype(np.int64) if out_s else np.zeros(0, np.int64),
+    }
+
+
+def _thresholds_y(params: Any, rng: np.random.Generator, n: int, k0: np.ndarray | int,
+                  width: int) -> np.ndarray:
+    """Dimensionless thresholds y_k = X_k / tau^k for restructuring k -> k+1 (k = k0 + j)."""
+    X = params.disorder.sample(rng, (n, width))
+    if params.tau != 1.0:
+        k = np.asarray(k0)[..., None] + np.arange(width) if np.ndim(k0) else k0 + np.arange(width)
+        X = X * np.exp(-np.log(params.tau) * k)
+    return X
+
+
+def run_matrix(params: Any, births: np.ndarray, eps_max: float, rng: np.random.Generator
+               ) -> dict[str, np.ndarray]:
+    """Exact threshold-matrix engine for any tau: O(N0 K) work, chunked over lines.
+
+    Every line gets its K thresholds; the state i is reached at the running maximum of the
+    first i of them. A new maximum (record) starts an event whose size is the distance to the
+    next record, or to K.
+    """
+    if not params.finite_K:
+        raise ParameterError("method: 'matrix' needs a finite K (use 'records' for K = inf)")
+    K = int(params.K)
+    born = np.flatnonzero(births < eps_max)
+    per = max(1, _CHUNK // K)
+    parts: list[tuple[np.ndarray, ...]] = []
+    for c0 in range(0, born.size, per):
+        ids = born[c0:c0 + per]
+        Y = _thresholds_y(params, rng, ids.size, 0, K)
+        M = np.maximum.accumulate(Y, axis=1)
+        rows, cols = np.nonzero(Y >= M)  # records (row-major: sorted by line, then k)
+        last = np.ones(rows.size, dtype=bool)
+        last[:-1] = rows[1:] != rows[:-1]
+        nxt = np.empty_like(cols)
+        nxt[:-1] = cols[1:]
+        size = np.where(last, K - cols, nxt - cols)
+        eps = births[ids[rows]] + _strain(params, Y[rows, cols])
+        ok = eps <= eps_max
+        parts.append((ids[rows[ok]], eps[ok], cols[ok], size[ok]))
+    if not parts:
+        return {"line": np.zeros(0, np.int64), "eps": np.zeros(0),
+                "k_before": np.zeros(0, np.int64), "s": np.zeros(0, np.int64)}
+    return {
+        "line": np.concatenate([p[0] for p in parts]).astype(np.int64),
+        "eps": np.concatenate([p[1] for p in parts]),
+        "k_before": np.concatenate([p[2] for p in parts]).astype(np.int64),
+        "s": np.concatenate([p[3] for p in parts]).astype(np.int64),
+    }
+
+
+def run_stepped(params: Any, births: np.ndarray, eps_max: float, rng: np.random.Generator,
+                d_eps: float) -> dict[str, np.ndarray]:
+    """Naive strain stepping (reference only): step eps by d_eps, relax every line.
+
+    At each step every line whose load reaches its current threshold restructures, draws a
+    new threshold and repeats until stable; all restructurings of a line within one step form
+    one event recorded at the step's strain. Cost O(N0) per step.
+    """
+    if not (math.isfinite(eps_max)):
+        raise ParameterError("eps_max: must be finite for method 'stepped'")
+    if d_eps is None or not d_eps > 0:
+        raise ParameterError(f"d_eps: must be > 0 for method 'stepped', got {d_eps!r}")
+    K = params.K
+    n_steps = math.ceil(eps_max / d_eps - 1e-9)
+    N = births.size
+    k = np.zeros(N, dtype=np.int64)
+    # strain at which each line next restructures (birth + threshold of its current state)
+    trig = births + _strain(params, _thresholds_y(params, rng, N, 0, 1)[:, 0])
+    out_line, out_eps, out_k, out_s = [], [], [], []
+    for step in range(1, n_steps + 1):
+        eps = min(step * d_eps, eps_max)
+        idx = np.flatnonzero(trig <= eps)
+        if not idx.size:
+            continue
+        k0 = k[idx].copy()
+        act = idx
+        while act.size:
+            k[act] += 1
+            done = k[act] >= K
+            new_y = _thresholds_y(params, rng, act.size, k[act], 1)[:, 0]
+            trig[act] = np.where(done, np.inf, births[act] + _strain(params, new_y))
+            act = act[trig[act] <= eps]
+        out_line.append(idx)
+        out_eps.append(np.full(idx.size, eps))
+        out_k.append(k0)
+        out_s.append(k[idx] - k0)
+    cat = np.concatenate
+    if not out_line:
+        return {"line": np.zeros(0, np.int64), "eps": np.zeros(0),
+                "k_before": np.zeros(0, np.int64), "s": np.zeros(0, np.int64)}
+    return {"line": cat(out_line).astype(np.int64), "eps": cat(out_eps),
+            "k_before": cat(out_k), "s": cat(out_s)}
