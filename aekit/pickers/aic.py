@@ -15,6 +15,16 @@ def aic_gain(curve: np.ndarray, j: np.ndarray, n: int, x: np.ndarray) -> np.ndar
     return (n - 1) * np.log(v) - curve[np.arange(curve.shape[0]), j]
 
 
+def louder_after(x: np.ndarray, k: np.ndarray) -> np.ndarray:
+    """True where the mean power of x[k:] exceeds that of x[:k] (an onset, not a burst's end)."""
+    xc = x - x.mean(axis=1, keepdims=True)
+    c2 = np.cumsum(xc * xc, axis=1)
+    n = x.shape[1]
+    before = c2[np.arange(x.shape[0]), k - 1] / k
+    after = (c2[:, -1] - c2[np.arange(x.shape[0]), k - 1]) / (n - k)
+    return after > before
+
+
 def aic_pick(
     x: np.ndarray, fs: float, *, edge: int | None = None, min_gain: float | None = None
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -34,8 +44,9 @@ def aic_pick(
     -------
     onset, quality : ndarray
         Sub-sample onset (parabola through the minimum), NaN when the minimum sits on the
-        excluded edge or the gain is too small; quality from the gain (0 at ``min_gain``, 1 at
-        100 times it).
+        excluded edge, the gain is too small, or the record is quieter after the split than
+        before (the global minimum is then the end of a burst that began before the record);
+        quality from the gain (0 at ``min_gain``, 1 at 100 times it).
     """
     n = x.shape[1]
     e = max(10, n // 100) if edge is None else int(edge)
@@ -50,7 +61,7 @@ def aic_pick(
     onset = j + 1 + parabolic(curve, j)
     gain = aic_gain(curve, j, n, x)
     at_edge = (j <= e - 1) | (j >= n - 2 - e)
-    bad = at_edge | ~(gain >= g0) | bad_rows(x)
+    bad = at_edge | ~(gain >= g0) | ~louder_after(x, j + 1) | bad_rows(x)
     onset[bad] = np.nan
     quality = np.where(bad, 0.0, log_quality(gain / g0, 1.0, 100.0))
     return onset, quality

@@ -80,8 +80,11 @@ def _stages(
     search[:, : e - 1] = np.inf
     search[:, width - 1 - e :] = np.inf
     j = np.argmin(search, axis=1)
-    edge = (j <= e - 1) | (j >= width - 2 - e)
+    # a detector peak on the first or last position may lie beyond the record; the AIC
+    # minimum must be interior and leave a full window L after it in the record
+    edge = (j <= e - 1) | (j >= width - 2 - e) | (jb == 0) | (jb == len(kb) - 1)
     onset = start + j + 1 + parabolic(curve, j)
+    edge |= onset + L > n
     # filtered SNR (energy): mean block energy in the L after the pick over that before it
     i0 = np.floor(onset).astype(np.int64)
     nbefore = np.clip(i0 // block - 1, 0, nb)
