@@ -25,6 +25,7 @@ from cdm.errors import NumericalError, ParameterError
 __all__ = ["make_births", "run_matrix", "run_records", "run_stepped"]
 
 _KMAX_INT = float(2**62)
+_LN2 = math.log(2.0)
 _CHUNK = 2_000_000  # threshold-matrix elements per chunk (16 MB of float64)
 
 
@@ -83,12 +84,13 @@ def run_records(params: Any, births: np.ndarray, eps_max: float, rng: np.random.
     line, L, n, Lmax = line[keep], L[keep], n[keep], Lmax[keep]
     out_line, out_L, out_k, out_s = [], [], [], []
     while line.size:
-        with np.errstate(divide="ignore"):
-            # ln(1 - w), w = exp(-L) = P(next draw > L); log(-expm1) is exact for small L
-            log_fail = np.log(-np.expm1(-L))
-        gap = rng.standard_exponential(line.size)
-        gap /= log_fail
-        np.floor(-gap, out=gap)
+        # -ln(1 - w) > 0, w = exp(-L) = P(next draw > L); the two-branch log1mexp keeps it
+        # accurate (and non-zero) for small and for large L alike
+        with np.errstate(divide="ignore", over="ignore"):
+            rate = np.where(L > _LN2, -np.log1p(-np.exp(-L)), -np.log(-np.expm1(-L)))
+            gap = rng.standard_exponential(line.size)
+            gap /= rate  # rate underflows to 0 only beyond L ~ 745: gap = inf, capped below
+        np.floor(gap, out=gap)
         gap += 1.0
         s = np.minimum(gap, K - n, out=gap)
         if not math.isfinite(K) and not (n + s < _KMAX_INT).all():

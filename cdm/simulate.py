@@ -44,7 +44,10 @@ def seed_sequence(seed: Any) -> np.random.SeedSequence:
     if seed is None:
         return np.random.SeedSequence()
     if isinstance(seed, dict) and "entropy" in seed:
-        return np.random.SeedSequence(seed["entropy"], spawn_key=tuple(seed.get("spawn_key", ())))
+        ent = seed["entropy"]
+        ent = int(ent) if isinstance(ent, str) else ent  # JSON metadata may keep it as text
+        return np.random.SeedSequence(ent, spawn_key=tuple(int(k) for k in
+                                                           seed.get("spawn_key", ())))
     if isinstance(seed, (int, np.integer)) and not isinstance(seed, bool) and seed >= 0:
         return np.random.SeedSequence(int(seed))
     raise ParameterError(f"seed: expected an integer >= 0 or a numpy SeedSequence, got {seed!r}")

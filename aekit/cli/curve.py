@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from aekit.cli._common import FMT, not_available, positive_float
+from aekit.cli._common import FMT, positive_float, positive_int
 
 
 def register(sub):
@@ -18,10 +18,33 @@ def register(sub):
                    "(eq. 2); infinite: K = infinity (eq. 3)")
     p.add_argument("--eps-max", type=positive_float, default=0.1,
                    help="largest strain of the grid (dimensionless)")
+    p.add_argument("--points", type=positive_int, default=1001,
+                   help="number of grid points, uniform from 0 to --eps-max")
+    p.add_argument("--N0", type=positive_int, default=None,
+                   help="saturation number of force lines (default: the preset's)")
+    p.add_argument("--K", default=None,
+                   help="maximum restructurings per line, an integer or 'inf' (default: preset)")
     p.add_argument("-o", "--output", required=True, help="curve table (.csv or .parquet)")
     return p
 
 
 def run(args) -> int:
-    not_available("curve", 3)
-    return 2
+    import numpy as np
+    import pandas as pd
+
+    import cdm
+    from aekit.cli.simulate import _params
+    from aekit.tables import write_table
+
+    args.beta = None
+    params = _params(args)
+    if args.points < 2:
+        raise cdm.ParameterError(f"--points: need at least 2, got {args.points}")
+    eps = np.linspace(0.0, args.eps_max, args.points)
+    s = cdm.sigma(params, eps, form=args.form)
+    df = pd.DataFrame({"eps": eps, "sigma_over_E0": s, "force_n": params.N0 * params.E0 * s})
+    meta = {"params": params.to_dict(), "form": args.form, "eps_max": args.eps_max}
+    path = write_table(df, args.output, metadata=meta)
+    print(f"aekit curve: {args.points} points, form {args.form}, F({args.eps_max:g}) = "
+          f"{df['force_n'].iloc[-1]:.6g} N -> {path}")
+    return 0

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
-from aekit.cli._common import FMT, not_available, positive_float, positive_int
+import math
+import time
+
+from aekit.cli._common import FMT, positive_float, positive_int
 
 
 def register(sub):
@@ -18,16 +21,61 @@ def register(sub):
                    help="saturation number of force lines (default: the preset's, 784)")
     p.add_argument("--K", default=None,
                    help="maximum restructurings per line, an integer or 'inf' (default: preset)")
+    p.add_argument("--beta", type=float, default=None,
+                   help="creation strain scale; 0 = all lines from the start (default: preset)")
     p.add_argument("--eps-max", type=positive_float, default=0.1,
                    help="final strain of the loading (dimensionless)")
     p.add_argument("--seed", type=int, default=None, help="random seed (default: fresh entropy)")
     p.add_argument("--method", choices=("records", "matrix", "stepped"), default=None,
                    help="Monte Carlo engine (default: records when a = q, else matrix)")
+    p.add_argument("--d-eps", type=positive_float, default=None,
+                   help="strain step of --method stepped (default 1e-4)")
+    p.add_argument("--births", choices=("stratified", "random"), default="stratified",
+                   help="birth strains of the lines: stratified quantiles or i.i.d. Exp(beta)")
+    p.add_argument("--height", type=positive_float, default=0.1,
+                   help="sample height in m (time = strain * height / speed)")
+    p.add_argument("--gamma", type=float, default=1.0,
+                   help="source amplitude exponent, amp_src = s**gamma")
     p.add_argument("-o", "--output", required=True,
                    help="catalog file (.parquet, or .csv)")
     return p
 
 
+def _params(args):
+    """Preset plus the command-line overrides (ParameterError names a bad one)."""
+    import cdm
+
+    changes = {}
+    if args.N0 is not None:
+        changes["N0"] = args.N0
+    if args.K is not None:
+        text = str(args.K).strip().lower()
+        if text in ("inf", "infinity"):
+            changes["K"] = math.inf
+        else:
+            try:
+                changes["K"] = int(text)
+            except ValueError:
+                raise cdm.ParameterError(
+                    f"--K: expected an integer or 'inf', got {args.K!r}") from None
+    if getattr(args, "beta", None) is not None:
+        changes["beta"] = args.beta
+    return cdm.Params.preset(args.preset, **changes)
+
+
 def run(args) -> int:
-    not_available("simulate", 3)
-    return 2
+    import cdm
+    from aekit.tables import write_table
+
+    params = _params(args)
+    t0 = time.perf_counter()
+    df = cdm.simulate(params, args.eps_max, seed=args.seed, method=args.method,
+                      d_eps=args.d_eps, births=args.births, height_m=args.height,
+                      gamma=args.gamma)
+    elapsed = time.perf_counter() - t0
+    meta = df.attrs["metadata"]
+    path = write_table(df, args.output, metadata=meta)
+    n_lines = int(df["line_id"].nunique()) if len(df) else 0
+    print(f"aekit simulate: {len(df)} events on {n_lines} of {params.N0} lines, "
+          f"method {meta['method']}, seed {meta['seed']}, {elapsed:.2f} s -> {path}")
+    return 0
