@@ -46,9 +46,10 @@ from aekit.synth.waveforms import (
     INT16_MAX,
     BurstShape,
     burst_matrix,
+    event_window_noise,
     quantize,
     record_noise,
-    trigger_offsets,
+    trigger_scan,
 )
 
 __all__ = ["CATALOG_REQUIRED", "TRUTH_COLUMNS", "synthesize"]
@@ -109,6 +110,30 @@ def _arrival_samples(arrival_ns: np.ndarray, fs: int) -> tuple[np.ndarray, np.nd
     return q * fs + num // 1_000_000_000, (num % 1_000_000_000) / 1e9
 
 
+def _triggers(i0, frac, amp, lsb, sigma, thr_counts, thr_v, shape, entropy):
+    """The recorder's trigger decision for every (event, channel) that could reach threshold.
+
+    Candidates have a noise-free peak within 6 noise rms of the threshold or above (a
+    6-sigma excursion in a ~300-sample window: p < 3e-7). Returns the triggered pairs in
+    event-major order: (events, channel indices, trigger samples, window noise).
+    """
+    w = shape.trigger_window
+    cand_e, cand_c = np.nonzero(amp >= thr_v - 6 * sigma)
+    n_ch = amp.shape[1]
+    parts = []
+    for b in range(0, cand_e.size, 20000):  # bounded memory for large catalogs
+        e, c = cand_e[b:b + 20000], cand_c[b:b + 20000]
+        ev = np.unique(e)
+        noise = event_window_noise(entropy, ev, n_ch, w)[np.searchsorted(ev, e), c]
+        j = trigger_scan(frac[e, c], amp[e, c] / lsb, noise, sigma / lsb, thr_counts, shape)
+        ok = j >= 0
+        parts.append((e[ok], c[ok], i0[e[ok], c[ok]] + j[ok], noise[ok]))
+    if not parts:
+        z = np.zeros(0, dtype=np.int64)
+        return z, z, z, np.zeros((0, w), dtype=np.float32)
+    return tuple(np.concatenate(x) for x in zip(*parts, strict=True))
+
+
 class _Renderer:
     """Makes int16 records: own burst + overlapping bursts of the channel + noise."""
 
@@ -119,11 +144,15 @@ class _Renderer:
         self.order = np.argsort(i0, axis=0, kind="stable")  # events by arrival, per channel
         self.sorted_i0 = np.take_along_axis(i0, self.order, axis=0)
 
-    def render(self, start, ch_idx, own_event, noise_keys):
+    def render(self, start, ch_idx, own_event, noise_keys, window=None):
         """Records starting at sample ``start`` on channel indices ``ch_idx``.
 
         ``own_event`` is the event each record was triggered by (-1: none, continuous).
-        Returns (counts int16 (n, n_samples), clipped bool (n,)).
+        ``window`` = (pos, noise, trig_pos, thr_counts): the trigger-window noise (rows of
+        shape.trigger_window samples) replaces the record noise from sample ``pos`` on, so
+        the record holds the very samples the trigger decision saw; the trigger sample
+        ``trig_pos`` is kept at >= thr_counts even if float rounding differs by one count.
+        Returns (counts int16 (n, n_samples), clipped bool (n,), other bursts per record).
         """
         n_rec, ns = start.size, self.n
         out = np.zeros((n_rec, ns), dtype=np.float32)
@@ -148,8 +177,10 @@ class _Renderer:
             keep = ev != own_event[r]
             rows.append(r[keep])
             evs.append(ev[keep])
+        n_other = np.zeros(n_rec, dtype=np.int64)
         if rows:
             r, ev = np.concatenate(rows), np.concatenate(evs)
+            n_other = np.bincount(r, minlength=n_rec)
             c = ch_idx[r]
             for b in range(0, r.size, 4096):  # bounded memory when many bursts overlap
                 rb, eb, cb = r[b:b + 4096], ev[b:b + 4096], c[b:b + 4096]
@@ -157,9 +188,19 @@ class _Renderer:
                 vals = burst_matrix(off, ns, self.shape) * (self.amp[eb, cb] / self.lsb)[:, None]
                 np.add.at(out, rb, vals)
         noise = record_noise(self.entropy, noise_keys, ns)
+        if window is not None:
+            pos, wnoise, trig_pos, thr_counts = window
+            cols = pos[:, None] + np.arange(wnoise.shape[1])[None, :]
+            noise[np.arange(n_rec)[:, None], cols] = wnoise
         noise *= np.float32(self.sigma / self.lsb)
         out += noise
-        return quantize(out)
+        counts, clipped = quantize(out)
+        if window is not None:
+            rr = np.arange(n_rec)
+            v = counts[rr, trig_pos].astype(np.int32)
+            low = np.abs(v) < thr_counts
+            counts[rr[low], trig_pos[low]] = np.where(v[low] < 0, -thr_counts, thr_counts)
+        return counts, clipped, n_other
 
 
 def synthesize(
@@ -243,8 +284,9 @@ def synthesize(
         The truth, one row per (event, channel): event_id, channel, arrival_ns, arrival_s,
         amplitude_v, distance_m, snr_db, file plus recorded, record (TRAI, -1 if not
         recorded or continuous), trigger_ns, record_start_ns, pretrigger, arrival_sample,
-        peak_recorded_v, clipped, source_ns, time_s, amp_src, x_m, y_m, z_m (and eps, s,
-        line_id when in the catalog). ``attrs["metadata"]`` holds settings and the plan.
+        peak_recorded_v (largest |sample| of the record), clipped, overlaps (number of other
+        bursts reaching into the record), source_ns, time_s, amp_src, x_m, y_m, z_m (and eps,
+        s, line_id when in the catalog). ``attrs["metadata"]`` holds settings and the plan.
     """
     say = log_fn if log_fn is not None else log.info
     if format not in ("tradb", "mseed"):
@@ -275,6 +317,11 @@ def synthesize(
     if not max_bytes > 0:
         raise ParameterError(f"max_bytes: must be > 0, got {max_bytes}")
     shape = BurstShape(f0_hz, rise_s, decay_s, float(fs_int))
+    if n_s - pre < shape.trigger_window:
+        raise ParameterError(
+            f"record_samples: {n_s} - pretrigger {pre} leaves fewer than the "
+            f"{shape.trigger_window} samples of the rise and trigger window"
+        )
     seq = np.random.SeedSequence(seed)
     entropy = int(seq.entropy)
 
@@ -311,16 +358,17 @@ def synthesize(
 
     # ---- the records
     if mode == "triggered":
-        rec_e, rec_c = np.nonzero(recorded)  # event-major
-        trig = i0[rec_e, rec_c] + trigger_offsets(frac[rec_e, rec_c], amp[rec_e, rec_c], thr_v,
-                                                  shape)
+        rec_e, rec_c, trig, win = _triggers(i0, frac, amp, lsb, sigma, thr_counts, thr_v, shape,
+                                            entropy)
+        recorded = np.zeros_like(recorded)
+        recorded[rec_e, rec_c] = True
         start = np.maximum(trig - pre, 0)
         rec_pre = trig - start
         group = rec_e // events_per_file if events_per_file else np.zeros_like(rec_e)
         n_files = int(-(-n_ev // events_per_file)) if events_per_file else 1
         order = np.lexsort((rec_c, start, group))
-        rec_e, rec_c, trig, start, rec_pre, group = (
-            x[order] for x in (rec_e, rec_c, trig, start, rec_pre, group)
+        rec_e, rec_c, trig, start, rec_pre, group, win = (
+            x[order] for x in (rec_e, rec_c, trig, start, rec_pre, group, win)
         )
         trai = np.arange(1, rec_e.size + 1, dtype=np.int64)
         width = max(4, len(str(n_files - 1)))
@@ -374,6 +422,7 @@ def synthesize(
             "arrival_sample": t_asample,
             "peak_recorded_v": np.full(n_ev * n_ch, np.nan),
             "clipped": np.zeros(n_ev * n_ch, dtype=bool),
+            "overlaps": np.zeros(n_ev * n_ch, dtype=np.int64),
             "source_ns": source_ns[ee],
             "time_s": cat["time_s"].to_numpy(float)[ee],
             "amp_src": cat["amp_src"].to_numpy(float)[ee],
@@ -419,6 +468,7 @@ def synthesize(
     per_chunk = max(1, CHUNK_SAMPLES // n_s)
     peak = truth["peak_recorded_v"].to_numpy().copy()
     clipped = truth["clipped"].to_numpy().copy()
+    overlaps = np.zeros(len(truth), dtype=np.int64)
 
     def open_writer(name: str):
         layout = mode
@@ -438,11 +488,13 @@ def synthesize(
                     sl = slice(b, min(b + per_chunk, bounds[g + 1]))
                     e, c = rec_e[sl], rec_c[sl]
                     keys = np.stack([np.zeros_like(e), e, channels[c]], axis=1)
-                    counts, clip = renderer.render(start[sl], c, e, keys)
+                    window = (i0[e, c] - start[sl], win[sl], rec_pre[sl], thr_counts)
+                    counts, clip, n_other = renderer.render(start[sl], c, e, keys, window)
                     w.write(start[sl], trai[sl], channels[c], rec_pre[sl], thr_counts, counts)
                     idx = e * n_ch + c
                     peak[idx] = np.abs(counts.astype(np.int32)).max(axis=1) * lsb
                     clipped[idx] = clip
+                    overlaps[idx] = n_other
     else:
         with open_writer(names[0]) as w:
             tot = n_chunks * n_ch
@@ -451,10 +503,11 @@ def synthesize(
                 k, c = j // n_ch, j % n_ch
                 st = k * n_s
                 keys = np.stack([np.ones_like(k), k, channels[c]], axis=1)
-                counts, _ = renderer.render(st, c, np.full(j.size, -1), keys)
+                counts, _, _ = renderer.render(st, c, np.full(j.size, -1), keys)
                 w.write(st, j + 1, channels[c], np.zeros_like(j), thr_counts, counts)
     truth["peak_recorded_v"] = peak
     truth["clipped"] = clipped
+    truth["overlaps"] = overlaps
 
     from aekit.tables import write_json, write_table
 

@@ -15,7 +15,12 @@ Records are inserted with one ``executemany`` in a transaction per chunk instead
   records; one transaction per chunk takes well under a second.
 
 Samples are int16 counts of ``TR_mV`` millivolts (DataFormat 0, uncompressed), so vallenae
-decodes them to ``counts * TR_mV * 1e-3`` volts (float32). The file is written under a
+decodes them to ``counts * TR_mV * 1e-3`` volts (float32).
+
+Threshold: ``Thr`` is stored in units of ``ADC_µV`` = LSB / 16 as ``16 * thr_counts - 1``, so
+it reads back 1/16 count below ``thr_counts`` LSB: a sample of ``thr_counts`` counts is at or
+above the stored threshold whatever the float rounding of ``TR_mV * 1e-3`` against
+``ADC_µV * 1e-6`` (equal in exact arithmetic, not always in binary). The file is written under a
 temporary ``.tradb`` name in the target directory and renamed into place when complete.
 """
 
@@ -33,6 +38,7 @@ from aekit.errors import OutputError, ParameterError
 __all__ = ["TIMEBASE", "TradbWriter", "ticks_per_sample"]
 
 TIMEBASE = 10_000_000  # ticks per second of vallenae's schema
+THR_SUBCOUNTS = 16  # threshold resolution: 1/16 count
 
 
 def ticks_per_sample(fs: float) -> int:
@@ -56,8 +62,8 @@ class TradbWriter:
     channels : sequence of int
         Channel numbers; each gets a ``tr_params`` row with ID = channel.
     lsb_v : float
-        Volts per int16 count (``TR_mV = lsb_v * 1e3``; ``ADC_µV = lsb_v * 1e6``, the unit of
-        the stored threshold).
+        Volts per int16 count (``TR_mV = lsb_v * 1e3``; ``ADC_µV = lsb_v * 1e6 / 16``, the
+        unit of the stored threshold).
     fs : float
         Sampling rate in Hz (must divide 1e7).
     layout : {"triggered", "continuous"}
@@ -91,7 +97,7 @@ class TradbWriter:
             self.con = sqlite3.connect(self.tmp)
         except (OSError, sqlite3.Error) as exc:
             raise OutputError(f"{self.path}: cannot create the database ({exc})") from exc
-        mv, uv = self.lsb_v * 1e3, self.lsb_v * 1e6
+        mv, uv = self.lsb_v * 1e3, self.lsb_v * 1e6 / THR_SUBCOUNTS
         with self.con:
             self.con.executemany(
                 'INSERT INTO tr_params (ID, SetupID, Chan, "ADC_µV", TR_mV) VALUES (?, 1, ?, ?, ?)',
@@ -133,7 +139,7 @@ class TradbWriter:
             "INSERT INTO tr_data (Time, TRAI, Status, ParamID, Chan, Pretrigger, Thr, "
             "SampleRate, Samples, DataFormat, Data) VALUES (?, ?, 0, ?, ?, ?, ?, ?, ?, 0, ?)"
         )
-        thr, fs = int(threshold_counts), self.fs
+        thr, fs = THR_SUBCOUNTS * int(threshold_counts) - 1, self.fs
         try:
             with self.con:
                 self.con.executemany(

@@ -29,9 +29,10 @@ __all__ = [
     "BurstShape",
     "burst",
     "burst_matrix",
+    "event_window_noise",
     "quantize",
     "record_noise",
-    "trigger_offsets",
+    "trigger_scan",
 ]
 
 INT16_MAX = 32767
@@ -76,6 +77,11 @@ class BurstShape:
     def omega(self) -> float:
         """Angular frequency in radians per sample."""
         return 2.0 * np.pi * self.f0_hz / self.fs
+
+    @property
+    def trigger_window(self) -> int:
+        """Samples after floor(arrival) searched for the trigger: the rise plus one period."""
+        return int(np.ceil(self.rise)) + int(np.ceil(self.fs / self.f0_hz)) + 2
 
     def support(self, dynamic_range: float) -> int:
         """Samples after the arrival until the envelope falls below 1 / dynamic_range."""
@@ -144,36 +150,42 @@ def burst_matrix(offsets: np.ndarray, n_samples: int, shape: BurstShape) -> np.n
     return out
 
 
-def trigger_offsets(
-    frac: np.ndarray, amplitude: np.ndarray, threshold: float, shape: BurstShape
+def trigger_scan(
+    frac: np.ndarray,
+    amp_counts: np.ndarray,
+    noise: np.ndarray,
+    sigma_counts: float,
+    threshold_counts: int,
+    shape: BurstShape,
 ) -> np.ndarray:
-    """First sample (from floor(arrival)) where the noise-free burst reaches the threshold.
+    """The recorder's trigger: first sample where the quantised noisy burst reaches the threshold.
 
     Parameters
     ----------
-    frac : ndarray
+    frac : ndarray, shape (n,)
         Fractional part of each arrival in samples, in [0, 1).
-    amplitude : ndarray
-        Peak amplitudes (volts); each must be >= threshold.
-    threshold : float
-        Recorder threshold in volts.
+    amp_counts : ndarray, shape (n,)
+        Peak amplitudes in counts (volts / LSB).
+    noise : ndarray, shape (n, shape.trigger_window)
+        Standard normal noise on the window samples floor(arrival) + 0 .. w-1.
+    sigma_counts : float
+        Noise rms in counts.
+    threshold_counts : int
+        Threshold in counts; a sample triggers when round(|v| / LSB) >= it.
 
     Returns
     -------
     ndarray of int64
-        Offsets j >= 0 such that sample floor(arrival) + j is the trigger sample; when no
-        sample crosses (amplitude equal to the threshold within the sampling loss of the
-        peak) the sample of the largest value.
+        Offset j of the trigger sample from floor(arrival), or -1 where the window never
+        reaches the threshold (the channel does not trigger).
     """
-    w = int(np.ceil(shape.rise)) + int(np.ceil(shape.fs / shape.f0_hz)) + 2
-    j = np.arange(w)
-    g = burst(j[None, :] - np.asarray(frac, float)[:, None], shape, np.float32)
-    vals = np.abs(np.asarray(amplitude, float)[:, None] * g)
-    hit = vals >= threshold
-    idx = np.argmax(hit, axis=1)
-    none = ~hit.any(axis=1)
-    idx[none] = np.argmax(vals[none], axis=1)
-    return idx.astype(np.int64)
+    w = shape.trigger_window
+    g = burst(np.arange(w)[None, :] - np.asarray(frac, float)[:, None], shape, np.float32)
+    v = g * np.asarray(amp_counts, np.float32)[:, None] + noise * np.float32(sigma_counts)
+    hit = np.abs(np.rint(v)) >= threshold_counts
+    idx = np.argmax(hit, axis=1).astype(np.int64)
+    idx[~hit.any(axis=1)] = -1
+    return idx
 
 
 def record_noise(entropy: int, keys: np.ndarray, n_samples: int) -> np.ndarray:
@@ -188,6 +200,23 @@ def record_noise(entropy: int, keys: np.ndarray, n_samples: int) -> np.ndarray:
     for i, key in enumerate(keys.tolist()):  # one generator per record: seconds for 1e5 records
         gen = np.random.Generator(np.random.PCG64(np.random.SeedSequence(entropy, spawn_key=key)))
         gen.standard_normal(n_samples, dtype=np.float32, out=out[i])
+    return out
+
+
+def event_window_noise(entropy: int, events: np.ndarray, n_channels: int, w: int) -> np.ndarray:
+    """Standard normal noise of the trigger windows, shape (len(events), n_channels, w).
+
+    Event i's windows come from SeedSequence(entropy, spawn_key=(2, i)), all channels in
+    table order, so the trigger decision of a channel does not depend on the other channels
+    or on the grouping into files.
+    """
+    ev = np.asarray(events, dtype=np.int64)
+    out = np.empty((ev.size, n_channels, w), dtype=np.float32)
+    for k, e in enumerate(ev.tolist()):  # one generator per event
+        seq = np.random.SeedSequence(entropy, spawn_key=(2, e))
+        np.random.Generator(np.random.PCG64(seq)).standard_normal(
+            (n_channels, w), dtype=np.float32, out=out[k]
+        )
     return out
 
 
