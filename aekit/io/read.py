@@ -129,7 +129,34 @@ def _read_one(path: Path, fmt: str | None, kwargs: dict[str, Any]) -> tuple[Stre
         text = str(exc).strip().splitlines()
         short = text[0][:160] if text else type(exc).__name__
         raise InputError(f"{path}: cannot read as {name} ({type(exc).__name__}: {short})") from exc
+    if not kw.get("headonly"):
+        _check_complete(st, path, name)
     return st, name
+
+
+def _check_complete(st: Stream, path: Path, name: str) -> None:
+    """Refuse a truncated file that the reader accepted silently (found by fuzzing).
+
+    ObsPy's ASCII and WAV readers keep the header's sample count in ``stats.npts`` but return
+    the shorter data; libmseed drops a cut final record without an error.
+    """
+    for tr in st:
+        if tr.stats.npts != len(tr.data):
+            raise InputError(
+                f"{path}: trace {tr.id}: header says {tr.stats.npts} samples, file holds "
+                f"{len(tr.data)} (truncated?)"
+            )
+    if name == "MSEED":
+        from obspy.io.mseed.util import get_record_information
+
+        try:
+            excess = int(get_record_information(str(path)).get("excess_bytes", 0))
+        except Exception:  # unreadable first record: the reader succeeded, keep its result
+            excess = 0
+        if excess:
+            raise InputError(
+                f"{path}: {excess} bytes after the last complete MiniSEED record (truncated?)"
+            )
 
 
 def _channel_numbers(st: Stream) -> list[int]:
@@ -192,6 +219,27 @@ def _where(tr: Trace) -> str:
     return f"{a.file}: channel {a.channel}{rec}"
 
 
+def _warn_overlaps(traces: list[Trace]) -> None:
+    """Warn when continuous pieces of one channel overlap (hits there would be counted twice).
+
+    Pieces are kept as they are (no merge, no drop); gaps need no warning: each piece keeps
+    its exact start_ns.
+    """
+    ends: dict[int, tuple[int, Trace]] = {}
+    cont = [tr for tr in traces if tr.stats.aekit.layout == "continuous"]
+    for tr in sorted(cont, key=lambda t: (t.stats.aekit.channel, t.stats.aekit.start_ns)):
+        a = tr.stats.aekit
+        prev = ends.get(a.channel)
+        if prev is not None and a.start_ns < prev[0]:
+            over = (prev[0] - a.start_ns) * tr.stats.sampling_rate / 1e9
+            warnings.warn(
+                f"{_where(tr)}: continuous pieces overlap by {over:.0f} samples",
+                ReadWarning, stacklevel=4,
+            )
+        end = a.start_ns + round(tr.stats.npts * 1e9 / tr.stats.sampling_rate)
+        ends[a.channel] = (max(end, prev[0]) if prev else end, tr)
+
+
 def _check(st: Stream, path: Path, errors: str, allow_mixed_rates: bool) -> Stream:
     keep: list[Trace] = []
     for tr in st:
@@ -204,6 +252,7 @@ def _check(st: Stream, path: Path, errors: str, allow_mixed_rates: bool) -> Stre
             warnings.warn(f"{_where(tr)}: {msg}; trace dropped", ReadWarning, stacklevel=3)
     if not keep:
         raise InputError(f"{path}: no usable trace")
+    _warn_overlaps(keep)
     rates = sorted({tr.stats.sampling_rate for tr in keep})
     if len(rates) > 1 and not allow_mixed_rates:
         raise InputError(
