@@ -113,7 +113,7 @@ def energy_eu(x: np.ndarray, fs: float, start: np.ndarray, end: np.ndarray) -> n
 
     ``x`` in volts. Equals the Mistras absolute energy in aJ on 10 kOhm.
     """
-    ok = end >= start
+    ok = (start >= 0) & (end >= start)
     out = np.full(len(start), np.nan)
     idx = _ranges(start[ok], end[ok] + 1)
     out[ok] = _seg_sum(np.square(x[idx]), (end - start + 1)[ok]) / (fs * EU_V2S)
@@ -125,7 +125,7 @@ def signal_strength_vs(x: np.ndarray, fs: float, start: np.ndarray, end: np.ndar
 
     This rectified area is the paper's AE "energy" (integral of the amplitude after the onset).
     """
-    ok = end >= start
+    ok = (start >= 0) & (end >= start)
     out = np.full(len(start), np.nan)
     idx = _ranges(start[ok], end[ok] + 1)
     out[ok] = _seg_sum(np.abs(x[idx]), (end - start + 1)[ok]) / fs
@@ -155,7 +155,7 @@ def counts(
     A sample ``k > start`` counts when ``v[k] >= thr > v[k-1]``; the start sample counts when
     ``v[start] >= thr`` (the hit opened on a positive excursion). No hysteresis.
     """
-    ok = end >= start
+    ok = (start >= 0) & (end >= start)
     out = np.zeros(len(start), dtype=np.int64)
     if not ok.any():
         return out
@@ -243,7 +243,7 @@ def peak(
     """
     start = np.asarray(start, np.int64)
     end = np.asarray(end, np.int64)
-    ok = end >= start
+    ok = (start >= 0) & (end >= start)
     index = np.full(len(start), -1, dtype=np.int64)
     value = np.full(len(start), np.nan)
     if not ok.any():
@@ -276,20 +276,21 @@ def peak(
     return index, value
 
 
-def _interp_matrix(half: int, steps: int) -> tuple[np.ndarray, np.ndarray]:
-    """Kaiser-windowed sinc weights evaluating offsets in [-1, 1] from taps -half..half."""
-    d = np.linspace(-1.0, 1.0, 2 * steps + 1)
-    k = np.arange(-half, half + 1)
+def _interp_matrix(half: int, span: int, steps: int) -> np.ndarray:
+    """Kaiser-windowed sinc weights: rows evaluate offsets in [-span, span] on a 1/steps grid,
+    columns are the taps -(half + span) .. half + span around the sampled peak."""
+    d = np.linspace(-span, span, 2 * span * steps + 1)
+    k = np.arange(-(half + span), half + span + 1)
     u = d[:, None] - k[None, :]
-    # Kaiser window evaluated continuously, I0(beta sqrt(1-(u/L)^2)) / I0(beta), wide enough
-    # (L = half + 1) that every offset within one sample keeps all taps inside it
-    L = half + 1.0
-    arg = np.clip(1.0 - (u / L) ** 2, 0.0, None)
-    win = np.i0(8.6 * np.sqrt(arg)) / np.i0(8.6)
-    return d, np.sinc(u) * win
+    # Kaiser window (beta 8.6) centred on each evaluation point, zero beyond `half` taps
+    arg = np.clip(1.0 - (u / half) ** 2, 0.0, None)
+    win = np.where(np.abs(u) < half, np.i0(8.6 * np.sqrt(arg)) / np.i0(8.6), 0.0)
+    return np.sinc(u) * win
 
 
-_INTERP = _interp_matrix(16, 32)
+# the true crest can sit on the neighbouring half-cycle of the sampled maximum (1.7 samples
+# away at f = 0.3 fs): search 3 samples either side
+_INTERP = _interp_matrix(16, 3, 32)
 
 
 def interpolated_peak(
@@ -297,12 +298,12 @@ def interpolated_peak(
 ) -> np.ndarray:
     """Band-limited (windowed-sinc) estimate of the true peak ``|v|`` near each sampled peak.
 
-    Evaluates the Kaiser-windowed sinc interpolant (32 taps each side) on a 1/32-sample grid
-    within one sample of ``peak_index``; samples outside [lo, hi] (the record or trace) are
+    Evaluates the Kaiser-windowed sinc interpolant (16 taps each side) on a 1/32-sample grid
+    within 3 samples of ``peak_index``; samples outside [lo, hi] (the record or trace) are
     treated as 0. Returns volts, never below the sampled peak. At 150 kHz sampled at 500 kHz
     the sampled peak can lose 41 %; this recovers it to < 1 % (tests/test_features.py).
     """
-    _, m = _INTERP
+    m = _INTERP
     half = (m.shape[1] - 1) // 2
     p = np.asarray(peak_index, np.int64)
     out = np.full(len(p), np.nan)
@@ -328,14 +329,13 @@ def clipped(
     """Whether a hit has saturated samples (flagged, not rejected).
 
     With ``clip_v`` (the recorder's full-scale voltage): any ``|v| >= clip_v`` in [start, end].
-    Without: a run of ``run`` or more consecutive samples at exactly the peak ``|v|`` while the
-    peak is at least 256 quantisation steps (smallest non-zero sample difference in the hit),
-    so that the flat top of a coarsely quantised sine near threshold is not mistaken for
-    clipping.
+    Without: a run of ``run`` or more consecutive samples at exactly the peak ``|v|`` in a hit
+    that takes at least 256 distinct ``|v|`` levels, so that the flat crest of a coarsely
+    quantised signal a few ADC steps above threshold is not mistaken for clipping.
     """
     start = np.asarray(start, np.int64)
     end = np.asarray(end, np.int64)
-    ok = end >= start
+    ok = (start >= 0) & (end >= start)
     out = np.zeros(len(start), dtype=bool)
     if not ok.any():
         return out
@@ -357,10 +357,18 @@ def clipped(
         nxt[:-j] = at[j:] & (h[j:] == h[:-j])
         win &= nxt
     has_run = _seg_sum(win.astype(np.int64), n) > 0
-    dif = np.abs(np.diff(x[idx]))
-    dif = np.where(dif > 0, dif, np.inf)[h[1:] == h[:-1]]  # differences within each hit
-    step = _seg_reduce(np.minimum, dif, n - 1, np.inf)
-    out[ok] = has_run & (np.asarray(peak_v, float)[ok] >= 256.0 * step)
+    # a quantised signal only a few steps high also has flat crests: require that the hit
+    # takes at least 256 distinct |v| levels (counted only for the few hits with a plateau)
+    cand = np.flatnonzero(has_run)
+    if len(cand):
+        sel = has_run[h]
+        key = np.lexsort((a[sel], h[sel]))
+        hv, av = h[sel][key], a[sel][key]
+        new = np.ones(len(av), dtype=bool)
+        new[1:] = (hv[1:] != hv[:-1]) | (av[1:] != av[:-1])
+        levels = np.bincount(hv[new], minlength=len(s))
+        has_run &= levels >= 256
+    out[ok] = has_run
     return out
 
 
