@@ -46,9 +46,9 @@ def samples(seconds: float, fs: float, name: str, *, minimum: int = 1) -> int:
 
 def bad_rows(x: np.ndarray) -> np.ndarray:
     """Rows with a non-finite sample or no variation (no onset can be picked there)."""
-    finite = np.isfinite(x).all(axis=1)
-    flat = np.zeros(x.shape[0], dtype=bool)
-    flat[finite] = np.ptp(x[finite], axis=1) == 0
+    with np.errstate(over="ignore", invalid="ignore"):
+        finite = np.isfinite(x.sum(axis=1))  # NaN or inf anywhere makes the sum non-finite
+    flat = x.max(axis=1) == x.min(axis=1)
     return ~finite | flat
 
 

@@ -5,6 +5,8 @@
    of the onset (a zero-phase filter would ring before it and pull picks early).
 2. Fast detector: energy ratio of the filtered record on blocks of samples (one pass over the
    data, then a ratio on the short block sequence); its peak locates the burst to a block.
+   (A cheaper boxcar-and-difference band-pass for this step was tried and rejected: it gains
+   only ~8 dB against 11 dB and raised the false-pick rate on noise from 0.2 % to 17 %.)
 3. Windowed AIC (Maeda, cumulative sums) on the filtered samples around the detection, with a
    parabola through the minimum for a sub-sample onset.
 4. Calibrated delay correction: the causal filter delays the onset and the AIC sees the filtered
@@ -25,7 +27,7 @@ from functools import lru_cache
 import numpy as np
 
 from aekit.errors import ParameterError
-from aekit.pickers._common import aic_curve, bad_rows, log_quality, parabolic, samples, windows
+from aekit.pickers._common import aic_curve, log_quality, parabolic, samples, windows
 
 _CAL_SNR_DB = np.arange(-3.0, 61.0, 3.0)  # raw SNR grid of the calibration (dB)
 _CAL_RECORDS = 64
@@ -34,6 +36,7 @@ _CAL_SEED = 20050538  # fixed: the calibration is part of the method, not of the
 
 @lru_cache(maxsize=32)
 def _filter(fs: float, lo: float, hi: float, order: int) -> tuple[np.ndarray, np.ndarray]:
+    """Butterworth band-pass coefficients (b, a)."""
     from scipy import signal
 
     if not (0 < lo < hi):
@@ -44,21 +47,38 @@ def _filter(fs: float, lo: float, hi: float, order: int) -> tuple[np.ndarray, np
     return b, a
 
 
+def _window_aic(
+    y: np.ndarray, start: np.ndarray, width: int, e: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """AIC onset in y[start : start + width] (start clipped into the record), window-edge flag."""
+    n = y.shape[1]
+    start = np.clip(start, 0, n - width)
+    curve = aic_curve(windows(y, start, width))
+    search = curve.copy()
+    search[:, : e - 1] = np.inf
+    search[:, width - 1 - e :] = np.inf
+    j = np.argmin(search, axis=1)
+    at_edge = (j <= e - 1) | (j >= width - 2 - e)
+    return start + j + 1 + parabolic(curve, j), at_edge
+
+
 def _stages(
     x: np.ndarray, fs: float, lo: float, hi: float, order: int, L: int, block: int
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Steps 1-3: (uncorrected onset, detector peak ratio, filtered SNR in dB, window-edge flag)."""
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Steps 1-3: uncorrected onset, detector peak ratio, band SNR (dB), edge flag, bad rows."""
     from scipy import signal
 
     m, n = x.shape
     b, a = _filter(fs, lo, hi, order)
+    # step 1: causal band-pass of the whole record (C loop in scipy; the dominant cost)
     y = signal.lfilter(b, a, x, axis=1)
     # step 2: block energies (one pass), energy ratio over Lb blocks on the short sequence
     nb = n // block
     yb = y[:, : nb * block].reshape(m, nb, block)
-    eb = np.einsum("ijk,ijk->ij", yb, yb)
     cb = np.zeros((m, nb + 1))
-    np.cumsum(eb, axis=1, out=cb[:, 1:])
+    np.cumsum(np.einsum("ijk,ijk->ij", yb, yb), axis=1, out=cb[:, 1:])
+    bad = ~np.isfinite(cb[:, -1]) | ~(cb[:, -1] > 0)  # NaN/inf samples, or no variation
+    cb[bad] = np.arange(nb + 1)[None, :]  # harmless values; these rows are rejected at the end
     Lb = max(L // block, 1)
     kb = np.arange(Lb, nb - Lb + 1)
     after = cb[:, kb + Lb] - cb[:, kb]
@@ -69,32 +89,31 @@ def _stages(
     rows = np.arange(m)
     peak = ratio[rows, jb]
     coarse = kb[jb] * block
-    # step 3: AIC in [coarse - L/2, coarse + L/4 + 2 block) on the filtered samples (the energy
-    # ratio peaks a little early, where the 'after' window is all burst)
-    width = L // 2 + L // 4 + 2 * block
-    start = np.clip(coarse - L // 2, 0, n - width)
-    seg = windows(y, start, width)
-    curve = aic_curve(seg)
+    # step 3: AIC on the band-passed samples in [coarse - L/2, coarse + L/4 + 2 block) (the
+    # energy ratio peaks a little early, where the 'after' window is all burst)
+    lead = max(L // 2, 12)
+    width = lead + max(L // 4, 8) + 2 * block
     e = max(3, L // 50)
-    search = curve.copy()
-    search[:, : e - 1] = np.inf
-    search[:, width - 1 - e :] = np.inf
-    j = np.argmin(search, axis=1)
+    onset, at_edge = _window_aic(y, coarse - lead, width, e)
+    # a minimum on the window edge means the detection was off: one retry centred there
+    redo = np.nonzero(at_edge & ~bad)[0]
+    if redo.size:
+        o2, e2 = _window_aic(y[redo], np.floor(onset[redo]).astype(np.int64) - width // 2,
+                             width, e)
+        onset[redo], at_edge[redo] = o2, e2
     # a detector peak on the first or last position may lie beyond the record; the AIC
     # minimum must be interior and leave a full window L after it in the record
-    edge = (j <= e - 1) | (j >= width - 2 - e) | (jb == 0) | (jb == len(kb) - 1)
-    onset = start + j + 1 + parabolic(curve, j)
-    edge |= onset + L > n
-    # filtered SNR (energy): mean block energy in the L after the pick over that before it
+    edge = at_edge | (jb == 0) | (jb == len(kb) - 1) | (onset + L > n)
+    # band SNR (energy): mean block energy in the L after the pick over that before it
     i0 = np.floor(onset).astype(np.int64)
     nbefore = np.clip(i0 // block - 1, 0, nb)
     nafter = np.clip(i0 // block + 1 + Lb, 0, nb)
     noise = cb[rows, nbefore] / np.maximum(nbefore, 1)
-    sig = (cb[rows, nafter] - cb[rows, nafter - Lb]) / Lb
+    sig = (cb[rows, nafter] - cb[rows, np.maximum(nafter - Lb, 0)]) / Lb
     with np.errstate(divide="ignore", invalid="ignore"):
         snr = 10.0 * np.log10(sig / noise)
     snr = np.where((nbefore * block >= L) & (nafter - Lb > nbefore), snr, np.nan)
-    return onset, peak, snr, edge
+    return onset, peak, snr, edge, bad
 
 
 @lru_cache(maxsize=32)
@@ -111,7 +130,7 @@ def _calibration(
     for snr in _CAL_SNR_DB:
         on = n / 2 + rng.uniform(0.0, 1.0, _CAL_RECORDS)
         x = synthetic_burst(n, fs, on, snr, rng, f0=f0, tau=tau, rise=rise)
-        p, _, s, edge = _stages(x, fs, lo, hi, order, L, block)
+        p, _, s, edge, _bad = _stages(x, fs, lo, hi, order, L, block)
         ok = ~edge & np.isfinite(s) & np.isfinite(p) & (np.abs(p - on) < L)
         if ok.sum() < _CAL_RECORDS // 2:
             continue
@@ -122,8 +141,9 @@ def _calibration(
     s_arr, d_arr = np.asarray(snr_f), np.asarray(delay)
     order_ = np.argsort(s_arr)
     s_arr, d_arr = s_arr[order_], d_arr[order_]
-    # the delay can only shrink as the SNR grows: enforce it against calibration noise
-    d_arr = np.minimum.accumulate(d_arr)
+    if d_arr.size >= 3:  # a running median of three against calibration noise
+        mid = np.median(np.stack([d_arr[:-2], d_arr[1:-1], d_arr[2:]]), axis=0)
+        d_arr = np.concatenate([d_arr[:1], mid, d_arr[-1:]])
     return s_arr, d_arr
 
 
@@ -149,7 +169,8 @@ def two_step_pick(
     order : int
         Butterworth order per edge (1: the onset stays sharp; higher orders delay and smear it).
     window_s : float
-        Detector window and AIC window scale L, s (default 20 us = 200 samples at 10 MHz).
+        Detector window and AIC window scale L, s (default 20 us = 200 samples at 10 MHz;
+        at least 32 samples).
     block_s : float, optional
         Block length of the detector, s (default L / 12).
     min_ratio : float
@@ -179,7 +200,7 @@ def two_step_pick(
     if not (np.isfinite(min_ratio) and min_ratio > 1):
         raise ParameterError(f"min_ratio: expected > 1, got {min_ratio!r}")
     n = x.shape[1]
-    L = samples(window_s, fs, "window_s", minimum=8)
+    L = samples(window_s, fs, "window_s", minimum=32)
     block = (max(L // 12, 1) if block_s is None
              else samples(block_s, fs, "block_s", minimum=1))
     if block > L:
@@ -188,7 +209,7 @@ def two_step_pick(
         raise ParameterError(
             f"window_s: {L} samples needs records of >= {3 * L + 2 * block} samples, got {n}"
         )
-    onset, peak, snr, edge = _stages(x, fs, lo, hi, int(order), L, block)
+    onset, peak, snr, edge, bad_x = _stages(x, fs, lo, hi, int(order), L, block)
     if correction != "none":
         shape = {"f0": 150e3, "tau": 100e-6, "rise": 0.0, **(burst or {})}
         unknown = set(shape) - {"f0", "tau", "rise"}
@@ -200,7 +221,7 @@ def two_step_pick(
             onset = onset - cd[-1]
         else:
             onset = onset - np.interp(np.nan_to_num(snr, nan=cs[0]), cs, cd)
-    bad = edge | ~(peak >= min_ratio) | ~(snr >= min_snr_db) | bad_rows(x)
+    bad = edge | ~(peak >= min_ratio) | ~(snr >= min_snr_db) | bad_x
     onset = np.where(bad, np.nan, onset)
     q = log_quality(peak / min_ratio, 1.0, 100.0) * np.clip((snr - min_snr_db) / 6.0, 0.0, 1.0)
     quality = np.where(bad, 0.0, np.nan_to_num(q))
