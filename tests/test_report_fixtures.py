@@ -105,7 +105,10 @@ def make_run(root: Path, *, seed: int = 7, with_truth: bool = True,
     if with_load:
         tl = np.linspace(0, DURATION_S, 301)
         eps = 0.1 * tl / 600.0
-        load = pd.DataFrame({"time_s": tl, "strain": eps, "force_n": 2e5 * eps**2.6})
+        import cdm
+
+        force = cdm.force(cdm.Params.preset("paper"), eps)  # the model's own curve
+        load = pd.DataFrame({"time_s": tl, "strain": eps, "force_n": force})
         load.to_csv(root / "load.csv", index=False)
         activity["strain"] = 0.1 * activity["window_end_s"] / 600.0
         settings["load"] = str(root / "load.csv")

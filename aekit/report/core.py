@@ -34,6 +34,12 @@ def _col(df: pd.DataFrame, names: tuple[str, ...]) -> str | None:
 _STRAIN = ("strain", "eps")
 _FORCE = ("force_n", "force", "force_N", "F")
 _TIME = ("time_s", "time", "t")
+#: Free parameters of the load-curve fit (cdm.fit_curve).
+CURVE_FREE = ("eps_d", "K", "beta", "E0")
+#: Strain window of the constitutive power-law exponent (the paper's F ~ eps^2.6).
+POWER_WINDOW = (0.005, 0.05)
+#: Largest number of load-curve points given to cdm.fit_curve.
+FIT_POINTS = 300
 
 
 def _curve_fit(eps: np.ndarray, force: np.ndarray) -> tuple[np.ndarray | None, dict[str, Any]]:
@@ -45,42 +51,42 @@ def _curve_fit(eps: np.ndarray, force: np.ndarray) -> tuple[np.ndarray | None, d
     if not hasattr(cdm, "fit_curve"):
         return None, {"error": "cdm.fit_curve not available"}
     try:
-        res = cdm.fit_curve(eps, force)
+        # E0 free as well: it sets the force scale of a sample whose N0 differs from the preset
+        res = cdm.fit_curve(eps, force, free=CURVE_FREE)
     except AekitError as exc:
         return None, {"error": str(exc)}
-    info: dict[str, Any] = {}
-    if hasattr(res, "to_dict"):
-        info = dict(res.to_dict())
-    model = None
-    for attr in ("force_fit", "fitted", "model", "fit_force"):
-        if getattr(res, attr, None) is not None:
-            model = np.asarray(getattr(res, attr), dtype=float)
-            break
-    if model is None and getattr(res, "params", None) is not None and hasattr(cdm, "force"):
-        model = np.asarray(cdm.force(res.params, eps), dtype=float)
-    if model is not None and model.shape != eps.shape:
-        model = None
+    info: dict[str, Any] = dict(res.to_dict())
+    resid = np.asarray(res.residuals, dtype=float)
+    # the model at the data points is force - residuals (exactly what was fitted)
+    model = force - resid if resid.shape == force.shape else None
     return model, info
 
 
-def _strain_panel(run: Run) -> tuple[dict[str, Any] | None, dict[str, Any]]:
+def _strain_panel(run: Run, fit_curve: bool = True) -> tuple[dict[str, Any] | None, dict[str, Any]]:
     """Arrays of the strain figure and a JSON summary, or (None, reason)."""
     a = run.activity
     if a is None or a.empty or "cumulative_energy_eu" not in a:
         return None, {"reason": "no activity table"}
+    a = a.sort_values("window_start_s")
+    t_edges = np.r_[a["window_start_s"].to_numpy(dtype=float)[:1],
+                    a["window_end_s"].to_numpy(dtype=float)]
+    cum = np.r_[0.0, a["cumulative_energy_eu"].to_numpy(dtype=float)]
     load = run.load
     strain = None
-    if "strain" in a and a["strain"].notna().any():
-        strain = a["strain"].to_numpy(dtype=float)
     ls = lf = None
     if load is not None and not load.empty:
         sc, fc, tc = _col(load, _STRAIN), _col(load, _FORCE), _col(load, _TIME)
         if sc is not None and fc is not None:
             ls = load[sc].to_numpy(dtype=float)
             lf = load[fc].to_numpy(dtype=float)
-        if strain is None and sc is not None and tc is not None:
-            strain = np.interp(a["window_end_s"].to_numpy(dtype=float),
-                               load[tc].to_numpy(dtype=float), load[sc].to_numpy(dtype=float))
+        if sc is not None and tc is not None:
+            # strain at the window edges, where the cumulative energy is known
+            strain = np.interp(t_edges, load[tc].to_numpy(dtype=float),
+                               load[sc].to_numpy(dtype=float))
+    if strain is None and "strain" in a and a["strain"].notna().any():
+        # activity strain is at the window centres: extend linearly to the edges
+        strain = np.interp(t_edges, 0.5 * (t_edges[:-1] + t_edges[1:]),
+                           a["strain"].to_numpy(dtype=float))
     if strain is None:
         return None, {"reason": "no load curve given"}
     info: dict[str, Any] = {"strain_max": float(np.nanmax(strain))}
@@ -88,19 +94,45 @@ def _strain_panel(run: Run) -> tuple[dict[str, Any] | None, dict[str, Any]]:
     if ls is not None:
         good = np.isfinite(ls) & np.isfinite(lf)
         ls, lf = ls[good], lf[good]
-        model, info["curve_fit"] = _curve_fit(ls, lf)
         info["force_max_n"] = float(np.max(lf)) if lf.size else None
+        w = (ls >= POWER_WINDOW[0]) & (ls <= POWER_WINDOW[1]) & (lf > 0)
+        if w.sum() >= 5:
+            slope = np.polyfit(np.log(ls[w]), np.log(lf[w]), 1)[0]
+            info["force_power_exponent"] = {"window": list(POWER_WINDOW), "exponent": slope,
+                                            "n": int(w.sum())}
+        # machines log thousands of points: fit on at most FIT_POINTS of them (fit time)
+        sub = np.unique(np.linspace(0, ls.size - 1, min(ls.size, FIT_POINTS)).astype(int))
+        model, info["curve_fit"] = _curve_fit(ls[sub], lf[sub]) if fit_curve else (None, {})
     return {
         "strain": strain,
-        "cumulative_energy": a["cumulative_energy_eu"].to_numpy(dtype=float),
+        "cumulative_energy": cum,
         "load_strain": ls,
         "load_force": lf,
-        "fit_strain": ls if model is not None else None,
+        "fit_strain": ls[sub] if model is not None else None,
         "fit_force": model,
     }, info
 
 
 # -- words --------------------------------------------------------------------------------
+
+
+def _strain_words(info: dict[str, Any]) -> str:
+    parts = []
+    pw = info.get("force_power_exponent")
+    if pw:
+        parts.append(f"Force against strain over [{pw['window'][0]:g}, {pw['window'][1]:g}]: "
+                     f"F ∝ ε^{pw['exponent']:.2f} (least squares in log-log, {pw['n']} "
+                     "points; the paper reports 2.6).")
+    cf = info.get("curve_fit") or {}
+    if cf.get("error"):
+        parts.append(f"Model fit of the load curve not made: {esc(cf['error'])}.")
+    elif cf:
+        vals = ", ".join(f"{k} = {fmt(v)} ± {fmt(cf['stderr'].get(k))}"
+                         for k, v in cf.get("values", {}).items())
+        ok = "" if cf.get("success", True) else " (the optimiser did not report success)"
+        parts.append(f"cdm.fit_curve ({esc(cf.get('form', ''))} form): {esc(vals)}; rms "
+                     f"residual {fmt(cf.get('rms_n'))} N over {cf.get('n')} points{ok}.")
+    return "<p>" + " ".join(parts) + "</p>" if parts else ""
 
 
 def exponent_words(df: analysis.DistributionFit, quantity: str) -> str:
@@ -174,6 +206,7 @@ def build_report(
     fit_options: dict[str, Any] | None = None,
     picker: str | None = None,
     title: str | None = None,
+    fit_curve: bool = True,
 ) -> dict[str, Any]:
     """Write the report of ``run`` (HTML, JSON, PNGs) and return the JSON content.
 
@@ -239,19 +272,16 @@ def build_report(
         }
         body.insert(0, f"<p>{len(act)} windows of {win:g} s; total energy "
                        f"{fmt(report['activity']['total_energy_eu'])} eu.</p>")
-    panel, sinfo = _strain_panel(run)
+    panel, sinfo = _strain_panel(run, fit_curve)
     report["strain"] = sinfo
     if panel is not None:
         _fig("strain", figures.strain_figure(**panel), stem, made)
-        cf = sinfo.get("curve_fit", {}) or {}
         cap = "Cumulative AE energy against strain"
         if panel["load_force"] is not None:
             cap += ", with the measured force-strain curve"
             cap += " and its cdm.fit_curve fit." if panel["fit_force"] is not None else "."
         body.append(figure_html("strain", made["strain"], cap))
-        if cf.get("error"):
-            body.append(f"<p class=\"note\">Model fit of the load curve not made: "
-                        f"{esc(cf['error'])}</p>")
+        body.append(_strain_words(sinfo))
     sections.append(Section("activity", "Activity", "\n".join(body)))
 
     # distributions
@@ -405,6 +435,7 @@ def write_report(
     fit_options: dict[str, Any] | None = None,
     picker: str | None = None,
     title: str | None = None,
+    fit_curve: bool = True,
 ) -> Path:
     """Write the report of a processed run.
 
@@ -434,6 +465,8 @@ def write_report(
     picker : str, optional
         Picker of the re-picked example waveforms (default: the library default).
     title : str, optional
+    fit_curve : bool
+        Fit the cdm model to the load curve (cdm.fit_curve, free eps_d, K, beta, E0).
 
     Returns
     -------
@@ -442,5 +475,5 @@ def write_report(
     """
     run = load_run(outdir, truth=truth, load=load)
     build_report(run, output_html, n_waveforms=n_waveforms, bootstrap=bootstrap, seed=seed,
-                 fit_options=fit_options, picker=picker, title=title)
+                 fit_options=fit_options, picker=picker, title=title, fit_curve=fit_curve)
     return Path(output_html)

@@ -196,7 +196,10 @@ def distribution_figure(
     that range so that it overlays the density and CCDF of all the data; the range is
     shaded. ``db_axis`` adds a top axis in dB_AE (re 1 µV) for amplitudes in volts.
     """
-    fig = Figure(figsize=(10.0, 4.4), layout="constrained")
+    # fixed margins instead of constrained layout: layout passes redo the many log ticks
+    fig = Figure(figsize=(10.0, 4.4))
+    fig.subplots_adjust(left=0.08, right=0.98, bottom=0.12, top=0.80 if db_axis else 0.9,
+                        wspace=0.28)
     ax_d, ax_c = fig.subplots(1, 2)
     x = np.asarray(x, dtype=float)
     if x.size < 2:
@@ -238,7 +241,7 @@ def distribution_figure(
     ax_c.set_ylabel(f"P({quantity} ≥ x)")
     ax_c.set_title(f"{quantity}: complementary CDF")
     for ax in (ax_d, ax_c):
-        ax.grid(alpha=0.3, which="both")
+        ax.grid(alpha=0.3, which="major")
         ax.legend(loc="lower left", fontsize=8)
         if db_axis:
             top = ax.secondary_xaxis(
@@ -279,7 +282,7 @@ def exponent_figure(
     ax.axvline(reference, color=_C_REF, lw=1)
     if model_value is not None:
         ax.axvline(model_value, color="#27ae60", lw=1.2, ls=":",
-                   label=f"model D(s) ∝ s^-{model_value:g}")
+                   label=f"model sizes: D(s) ∝ s^(-{model_value:g})")
     for i, (_lab, f) in enumerate(rows):
         lo = float(getattr(f, "ci_low", f.alpha - f.sigma))
         hi = float(getattr(f, "ci_high", f.alpha + f.sigma))

@@ -87,19 +87,21 @@ def example_waveforms(
             )
         )
     waves: list[dict[str, Any]] = []
-    streams: dict[str, Any] = {}
+    streams: dict[tuple[str, int | None], Any] = {}
     for idx, row in sel.iterrows():  # a handful of hits, not a hot path
         f = str(row["file"])
+        ch, rec = int(row["channel"]), int(row.get("record", -1))
+        # a .tradb can hold many records: read only this channel (the plugin's filter)
+        key = (f, ch) if f.lower().endswith(".tradb") else (f, None)
         try:
-            if f not in streams:
-                streams[f] = read(f)
+            if key not in streams:
+                streams[key] = read(f) if key[1] is None else read(f, channel=ch)
         except (AekitError, OSError) as exc:
             notes.append(f"{f}: not readable ({exc})")
-            streams[f] = None
-        st = streams[f]
+            streams[key] = None
+        st = streams[key]
         if st is None:
             continue
-        ch, rec = int(row["channel"]), int(row.get("record", -1))
         tr = _find_trace(st, ch, rec)
         if tr is None:
             notes.append(f"{f}: no trace for channel {ch}, record {rec}")
