@@ -24,7 +24,7 @@ import pandas as pd
 from aekit.errors import OutputError, ParameterError
 from aekit.tables import write_table
 
-__all__ = ["DEMO_DEFAULTS", "dir_size", "headline", "run_demo"]
+__all__ = ["DEMO_DEFAULTS", "DEMO_SYNTH", "dir_size", "headline", "run_demo"]
 
 #: Built-in settings of ``aekit demo`` (the paper preset loaded to eps = 0.1, i.e. 600 s).
 DEMO_DEFAULTS: dict[str, Any] = {
@@ -34,6 +34,18 @@ DEMO_DEFAULTS: dict[str, Any] = {
     "bootstrap": 100,
     "load_noise": 0.005,
     "load_step_s": 0.5,
+}
+#: Recorder settings of the demo's synthetic recordings (aekit.synthesize keywords): 5 MHz and
+#: 2048-sample records (100 µs pretrigger, 4 burst decay times after it) keep the 3900 events x
+#: up to 8 channels near 110 MB; a 40 dB_AE threshold is a typical recorder setting; one file
+#: per 500 events keeps each file small enough to read one channel of it for the report.
+DEMO_SYNTH: dict[str, Any] = {
+    "fs": 5e6,
+    "record_samples": 2048,
+    "pretrigger_samples": 512,
+    "threshold_db": 40.0,
+    "events_per_file": 500,
+    "overwrite": True,
 }
 #: N0 of ``aekit demo --small`` (about one tenth of the paper's 784 lines).
 SMALL_N0 = 80
@@ -161,9 +173,11 @@ def run_demo(
     step("simulate", t0, f"{len(catalog)} avalanches -> {out / 'catalog.parquet'}")
 
     rec = out / "recordings"
-    say(f"[2/5] synthesize: 8-channel recordings at {snr_db:g} dB SNR")
+    say(f"[2/5] synthesize: 8-channel Vallen recordings, {snr_db:g} dB SNR at 7 cm, "
+        f"{DEMO_SYNTH['fs'] / 1e6:g} MHz, threshold {DEMO_SYNTH['threshold_db']:g} dB_AE")
     t0 = time.perf_counter()
-    truth = aekit.synthesize(catalog, rec, snr_db=snr_db, seed=seed, **(synth_options or {}))
+    sopts = {**DEMO_SYNTH, "log_fn": lambda m: say("  " + m), **(synth_options or {})}
+    truth = aekit.synthesize(catalog, rec, snr_db=snr_db, seed=seed, **sopts)
     n_files = sum(1 for f in rec.iterdir() if f.suffix.lower() == ".tradb") if rec.is_dir() else 0
     step("synthesize", t0, f"{len(truth)} true arrivals in {n_files} recorder file(s), "
          f"{dir_size(rec) / 2**20:.1f} MB -> {rec}")
