@@ -305,8 +305,8 @@ def exponent_figure(
 # -- waveforms and truth ------------------------------------------------------------------
 
 
-def waveforms_figure(waves: Sequence[dict[str, Any]]) -> Figure:
-    """A few example waveforms with their picks.
+def waveforms_figure(waves: Sequence[dict[str, Any]], *, zoom_us: float = 8.0) -> Figure:
+    """A few example waveforms with their picks: the whole record and a zoom on the onset.
 
     Parameters
     ----------
@@ -314,36 +314,46 @@ def waveforms_figure(waves: Sequence[dict[str, Any]]) -> Figure:
         Each with ``data`` (V), ``fs`` (Hz), ``title`` and optional sample positions
         ``pick`` (aekit.pick on this record), ``hit_onset`` (the processed hit's onset),
         ``truth`` (true arrival) and ``threshold_v``.
+    zoom_us : float
+        Half-width of the zoom window around the onset, µs.
     """
     n = max(1, len(waves))
-    ncol = 2 if n > 1 else 1
-    nrow = int(np.ceil(n / ncol))
-    fig = Figure(figsize=(10.0, 2.8 * nrow + 0.4), layout="constrained")
-    axs = np.atleast_1d(fig.subplots(nrow, ncol, squeeze=False)).ravel()
+    fig = Figure(figsize=(11.0, 2.5 * n + 0.3), layout="constrained")
+    axs = fig.subplots(n, 2, squeeze=False, width_ratios=(2.2, 1))
     if not waves:
-        _no_data(axs[0], "no waveform could be read")
-    for ax, w in zip(axs, waves, strict=False):
+        _no_data(axs[0, 0], "no waveform could be read")
+        _no_data(axs[0, 1], "")
+    marks = (("pick", _C_FIT, "-", "aekit.pick"), ("hit_onset", "#e67e22", "--", "hit onset"),
+             ("truth", "#27ae60", ":", "true arrival"))
+    for (ax, axz), w in zip(axs, waves, strict=False):
         fs = float(w["fs"])
-        y = np.asarray(w["data"], dtype=float)
+        y = np.asarray(w["data"], dtype=float) * 1e3
         t = np.arange(y.size) / fs * 1e6
-        ax.plot(t, y * 1e3, color=_C_DATA, lw=0.6, label="signal")
-        thr = w.get("threshold_v")
-        if thr is not None and np.isfinite(thr):
-            ax.axhline(thr * 1e3, color=_C_REF, lw=0.8, ls=":", label="threshold")
-            ax.axhline(-thr * 1e3, color=_C_REF, lw=0.8, ls=":")
-        for key, color, ls, lab in (("pick", _C_FIT, "-", "aekit.pick"),
-                                    ("hit_onset", "#e67e22", "--", "hit onset"),
-                                    ("truth", "#27ae60", ":", "true arrival")):
-            v = w.get(key)
-            if v is not None and np.isfinite(v):
-                ax.axvline(v / fs * 1e6, color=color, ls=ls, lw=1.4, label=lab)
-        ax.set_xlabel("time in record (µs)")
+        for a in (ax, axz):
+            a.plot(t, y, color=_C_DATA, lw=0.6, label="signal")
+            thr = w.get("threshold_v")
+            if thr is not None and np.isfinite(thr):
+                a.axhline(thr * 1e3, color=_C_REF, lw=0.8, ls=":", label="threshold")
+                a.axhline(-thr * 1e3, color=_C_REF, lw=0.8, ls=":")
+            for key, color, ls, lab in marks:
+                v = w.get(key)
+                if v is not None and np.isfinite(v):
+                    a.axvline(v / fs * 1e6, color=color, ls=ls, lw=1.4, label=lab)
+            a.set_xlabel("time in record (µs)")
+            a.grid(alpha=0.3)
         ax.set_ylabel("signal (mV)")
         ax.set_title(w.get("title", ""), fontsize=9)
         ax.legend(loc="upper right", fontsize=7)
-        ax.grid(alpha=0.3)
-    for ax in axs[len(waves):]:
-        ax.set_visible(False)
+        centre = next((w[k] for k in ("truth", "pick", "hit_onset")
+                       if w.get(k) is not None and np.isfinite(w[k])), None)
+        if centre is not None:
+            c_us = centre / fs * 1e6
+            axz.set_xlim(c_us - zoom_us, c_us + zoom_us)
+            sel = np.abs(t - c_us) <= zoom_us
+            if sel.any():
+                m = float(np.max(np.abs(y[sel]))) * 1.1 or 1.0
+                axz.set_ylim(-m, m)
+        axz.set_title(f"onset, ± {zoom_us:g} µs", fontsize=9)
     return fig
 
 
