@@ -92,7 +92,9 @@ def pick(data: Any, fs: float, method: str | None = None, **options: Any) -> Pic
             f"{name}: unknown option(s) {', '.join(unknown)} (has {', '.join(allowed)})"
         )
     x, one = as_records(data, fs)
-    onset, quality = fn(x, float(fs), **options)
+    # NaN/inf rows are flagged by each picker; their arithmetic warnings are noise
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        onset, quality = fn(x, float(fs), **options)
     onset = np.asarray(onset, dtype=np.float64)
     quality = np.asarray(quality, dtype=np.float64)
     if one:
