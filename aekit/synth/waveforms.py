@@ -91,8 +91,9 @@ class BurstShape:
 def burst(t: np.ndarray, shape: BurstShape, dtype: type = np.float64) -> np.ndarray:
     """Normalised burst g at times ``t`` in samples since the arrival (any shape).
 
-    ``dtype=np.float32`` is ~3.5x faster (SIMD cos/exp) with errors below 2e-6 of the peak,
-    far under one count; it is what the renderer uses. float64 is the reference.
+    ``dtype=np.float32`` is ~3.5x faster (SIMD cos/exp) with errors below 1e-5 of the peak
+    over 4000 samples (phase rounding), under a count (>= 3e-5 of the largest peak); it is
+    what the renderer uses. float64 is the reference.
     """
     t = np.asarray(t, dtype=dtype)
     r, d = dtype(shape.rise), dtype(shape.decay)
