@@ -153,7 +153,7 @@ def two_step_pick(
     *,
     band: tuple[float, float] = (50e3, 400e3),
     order: int = 1,
-    window_s: float = 20e-6,
+    window_s: float = 40e-6,
     block_s: float | None = None,
     min_ratio: float = 4.0,
     min_snr_db: float = 3.0,
@@ -169,7 +169,7 @@ def two_step_pick(
     order : int
         Butterworth order per edge (1: the onset stays sharp; higher orders delay and smear it).
     window_s : float
-        Detector window and AIC window scale L, s (default 20 us = 200 samples at 10 MHz;
+        Detector window and AIC window scale L, s (default 40 us = 400 samples at 10 MHz;
         at least 32 samples).
     block_s : float, optional
         Block length of the detector, s (default L / 12).
