@@ -24,6 +24,8 @@ Conventions
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import pandas as pd
 
@@ -31,12 +33,14 @@ from aekit.errors import ParameterError
 
 __all__ = [
     "EU_V2S",
+    "HitSpans",
     "amplitude_db",
     "clipped",
     "counts",
     "duration_s",
     "energy_eu",
     "hit_features",
+    "hit_spans",
     "interpolated_peak",
     "noise_window_stop",
     "peak",
@@ -108,16 +112,41 @@ def rise_time_s(start: np.ndarray, peak_index: np.ndarray, fs: float) -> np.ndar
     return (np.asarray(peak_index) - np.asarray(start)) / float(fs)
 
 
+def _span_reduce(
+    ufunc: np.ufunc, f, x: np.ndarray, start: np.ndarray, end: np.ndarray
+) -> np.ndarray:
+    """``ufunc.reduce(f(x[start:end+1]))`` per hit; NaN where there is no hit (start < 0).
+
+    Hits covering a large part of ``x`` (triggered records) are reduced in place with
+    ``reduceat`` on boundary pairs; sparse hits in a long trace are gathered first, so that
+    ``f`` never runs over samples outside the hits.
+    """
+    start = np.asarray(start, np.int64)
+    end = np.asarray(end, np.int64)
+    ok = (start >= 0) & (end >= start)
+    out = np.full(len(start), np.nan)
+    if not ok.any():
+        return out
+    s, e = start[ok], end[ok]
+    n = e - s + 1
+    if 4 * int(n.sum()) >= len(x):
+        v = np.empty(len(x) + 1)
+        f(x, out=v[:-1])
+        v[-1] = 0.0  # so that end + 1 == len(x) is a valid reduceat index
+        idx = np.empty(2 * len(s), np.int64)
+        idx[0::2], idx[1::2] = s, e + 1
+        out[ok] = ufunc.reduceat(v, idx)[0::2]
+    else:
+        out[ok] = _seg_reduce(ufunc, f(x[_ranges(s, e + 1)]), n, np.nan)
+    return out
+
+
 def energy_eu(x: np.ndarray, fs: float, start: np.ndarray, end: np.ndarray) -> np.ndarray:
     """Energy ``sum(v^2) / fs`` over samples [start, end] (inclusive), in eu (1e-14 V^2 s).
 
     ``x`` in volts. Equals the Mistras absolute energy in aJ on 10 kOhm.
     """
-    ok = (start >= 0) & (end >= start)
-    out = np.full(len(start), np.nan)
-    idx = _ranges(start[ok], end[ok] + 1)
-    out[ok] = _seg_sum(np.square(x[idx]), (end - start + 1)[ok]) / (fs * EU_V2S)
-    return out
+    return _span_reduce(np.add, np.square, x, start, end) / (fs * EU_V2S)
 
 
 def signal_strength_vs(x: np.ndarray, fs: float, start: np.ndarray, end: np.ndarray) -> np.ndarray:
@@ -125,11 +154,7 @@ def signal_strength_vs(x: np.ndarray, fs: float, start: np.ndarray, end: np.ndar
 
     This rectified area is the paper's AE "energy" (integral of the amplitude after the onset).
     """
-    ok = (start >= 0) & (end >= start)
-    out = np.full(len(start), np.nan)
-    idx = _ranges(start[ok], end[ok] + 1)
-    out[ok] = _seg_sum(np.abs(x[idx]), (end - start + 1)[ok]) / fs
-    return out
+    return _span_reduce(np.add, np.abs, x, start, end) / fs
 
 
 def rms_v(x: np.ndarray, start: np.ndarray, stop: np.ndarray, min_samples: int = 8) -> np.ndarray:
@@ -147,32 +172,118 @@ def rms_v(x: np.ndarray, start: np.ndarray, stop: np.ndarray, min_samples: int =
     return out
 
 
-def counts(
-    x: np.ndarray, threshold_v: np.ndarray | float, start: np.ndarray, end: np.ndarray
-) -> np.ndarray:
-    """Counts: rising crossings of ``+threshold_v`` in samples [start, end] (int64).
+@dataclass(frozen=True)
+class HitSpans:
+    """Where the hits are: one per window, described by their threshold exceedances.
 
-    A sample ``k > start`` counts when ``v[k] >= thr > v[k-1]``; the start sample counts when
-    ``v[start] >= thr`` (the hit opened on a positive excursion). No hysteresis.
+    Attributes
+    ----------
+    first, last : ndarray of int64
+        First and last exceedance (absolute sample index) of each window's hit; -1 for none.
+    ex : ndarray of int64
+        Sample indices of all exceedances inside the hits, hit after hit (windows with a hit,
+        in window order), increasing within a hit.
+    n_ex : ndarray of int64
+        Number of exceedances per hit (windows with a hit only).
+    threshold_v : ndarray
+        Threshold per window (volts).
     """
-    ok = (start >= 0) & (end >= start)
-    out = np.zeros(len(start), dtype=np.int64)
-    if not ok.any():
-        return out
-    s, e = start[ok], end[ok]
-    thr = np.broadcast_to(np.asarray(threshold_v, float), start.shape)[ok]
-    n = e - s + 1
-    idx = _ranges(s, e + 1)
-    y = x[idx]
-    t = np.repeat(thr, n)
-    up = y >= t
-    rise = np.empty(len(y), dtype=bool)
-    rise[0] = up[0]
-    rise[1:] = up[1:] & ~up[:-1]
-    first = np.cumsum(n) - n
-    rise[first] = up[first]  # the previous sample belongs to another hit: count v[start] >= thr
-    out[ok] = _seg_sum(rise.astype(np.int64), n).astype(np.int64)
-    return out
+
+    first: np.ndarray
+    last: np.ndarray
+    ex: np.ndarray
+    n_ex: np.ndarray
+    threshold_v: np.ndarray
+
+    @property
+    def valid(self) -> np.ndarray:
+        return self.first >= 0
+
+    def labels(self) -> np.ndarray:
+        """Hit number (0 .. n_hits-1) of every entry of ``ex``."""
+        return np.repeat(np.arange(len(self.n_ex)), self.n_ex)
+
+    def offsets(self) -> np.ndarray:
+        return np.cumsum(self.n_ex) - self.n_ex
+
+
+def _exceedances(
+    x: np.ndarray, thr: np.ndarray, s: np.ndarray, e: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Positions with ``|v| >= thr`` inside sorted disjoint windows [s, e), and their window."""
+    n = np.maximum(e - s, 0)
+    if 4 * int(n.sum()) >= len(x):  # windows cover most of x: test every sample once
+        if len(thr) == 0 or np.all(thr == thr[0]):
+            pos = np.flatnonzero(np.abs(x) >= (thr[0] if len(thr) else np.inf))
+        else:
+            tp = np.full(len(x), np.inf)
+            tp[_ranges(s, e)] = np.repeat(thr, n)
+            pos = np.flatnonzero(np.abs(x) >= tp)
+        if len(s) and np.all(s[1:] == e[:-1]):  # windows tile [s0, e_last): records
+            pos = pos[np.searchsorted(pos, s[0]) : np.searchsorted(pos, e[-1])]
+            if np.all(n == n[0]):  # equal record lengths (a 2-D block): window by division
+                return pos, (pos - s[0]) // max(int(n[0]), 1)
+            return pos, np.searchsorted(s, pos, side="right") - 1
+        w = np.searchsorted(s, pos, side="right") - 1
+        keep = (w >= 0) & (pos < e[np.maximum(w, 0)])
+        return pos[keep], w[keep]
+    idx = _ranges(s, e)
+    above = np.abs(x[idx]) >= np.repeat(thr, n)
+    return idx[above], np.repeat(np.arange(len(s)), n)[above]
+
+
+def hit_spans(
+    x: np.ndarray,
+    threshold_v: np.ndarray | float,
+    start: np.ndarray,
+    stop: np.ndarray,
+    hdt_samples: float = np.inf,
+) -> HitSpans:
+    """Find the hit that opens in each window: its threshold exceedances ``|v| >= thr``.
+
+    Parameters
+    ----------
+    x : ndarray
+        Samples in volts (1-D).
+    threshold_v : float or ndarray
+        Threshold in volts, scalar or one per window.
+    start, stop : ndarray of int
+        Half-open, disjoint sample windows [start, stop) to search.
+    hdt_samples : float
+        Hit definition time in samples (Vallen DDT): the hit ends at the last exceedance before
+        the first gap between exceedances longer than this. ``inf``: last exceedance in window.
+    """
+    start = np.asarray(start, np.int64)
+    stop = np.asarray(stop, np.int64)
+    n_w = len(start)
+    thr = np.ascontiguousarray(np.broadcast_to(np.asarray(threshold_v, float), (n_w,)))
+    o = np.argsort(start, kind="stable")
+    s_o, e_o = start[o], stop[o]
+    if n_w > 1 and np.any(s_o[1:] < e_o[:-1]):
+        raise ParameterError("windows: hit windows must not overlap")
+    pos, w = _exceedances(x, thr[o], s_o, e_o)
+    ar = np.arange(n_w)
+    j0 = np.searchsorted(w, ar, side="left")
+    j1 = np.searchsorted(w, ar, side="right") - 1  # last exceedance inside the window
+    has = j1 >= j0
+    # a run of exceedances ends where the next one is more than HDT later or in another window
+    brk = np.ones(len(pos), dtype=bool)
+    brk[:-1] = (np.diff(pos) > hdt_samples) | (np.diff(w) != 0)
+    bi = np.flatnonzero(brk)
+    jend = np.full(n_w, -1, np.int64)
+    jend[has] = bi[np.searchsorted(bi, j0[has])]
+    # back to the caller's window order
+    first = np.full(n_w, -1, np.int64)
+    last = np.full(n_w, -1, np.int64)
+    oj0 = np.full(n_w, 0, np.int64)
+    ojend = np.full(n_w, -1, np.int64)
+    first[o[has]] = pos[j0[has]]
+    last[o[has]] = pos[jend[has]]
+    oj0[o[has]], ojend[o[has]] = j0[has], jend[has]
+    vi = np.flatnonzero(first >= 0)
+    n_ex = ojend[vi] - oj0[vi] + 1
+    ex = pos[_ranges(oj0[vi], ojend[vi] + 1)]
+    return HitSpans(first, last, ex, n_ex, thr)
 
 
 def signal_bounds(
@@ -182,78 +293,30 @@ def signal_bounds(
     stop: np.ndarray,
     hdt_samples: float = np.inf,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """First and last exceedance ``|v| >= thr`` of the hit that opens in each window.
-
-    Parameters
-    ----------
-    x : ndarray
-        Samples in volts (1-D).
-    threshold_v : float or ndarray
-        Threshold in volts, scalar or one per window.
-    start, stop : ndarray of int
-        Half-open sample windows [start, stop) to search (disjoint).
-    hdt_samples : float
-        Hit definition time in samples (Vallen DDT): the hit ends at the last exceedance before
-        the first gap between exceedances longer than this. ``inf``: last exceedance in window.
-
-    Returns
-    -------
-    (first, last) : ndarray of int64
-        Sample indices into ``x``; ``-1`` for both where the window has no exceedance.
-    """
-    start = np.asarray(start, np.int64)
-    stop = np.asarray(stop, np.int64)
-    thr = np.broadcast_to(np.asarray(threshold_v, float), start.shape)
-    idx = _ranges(start, stop)
-    n = np.maximum(stop - start, 0)
-    above = np.abs(x[idx]) >= np.repeat(thr, n)
-    pos = idx[above]  # exceedance positions in x, increasing within each window
-    seg = np.repeat(np.arange(len(start)), n)[above]
-    first = np.full(len(start), -1, dtype=np.int64)
-    last = np.full(len(start), -1, dtype=np.int64)
-    if len(pos) == 0:
-        return first, last
-    # windows are disjoint but need not be sorted: work in concatenation order
-    off = np.cumsum(n) - n
-    cpos = np.flatnonzero(above)  # positions in the concatenation (sorted)
-    j0 = np.searchsorted(cpos, off)
-    j1 = np.searchsorted(cpos, off + n) - 1  # last exceedance inside the window
-    has = j1 >= j0
-    # a run of exceedances ends where the next one is more than HDT later or in another window
-    brk = np.ones(len(pos), dtype=bool)
-    brk[:-1] = (np.diff(pos) > hdt_samples) | (np.diff(seg) != 0)
-    bi = np.flatnonzero(brk)
-    jb = bi[np.searchsorted(bi, j0[has])]
-    first[has] = pos[j0[has]]
-    last[has] = pos[np.minimum(jb, j1[has])]
-    return first, last
+    """Signal start and end: first and last exceedance of each window's hit (-1 for none)."""
+    sp = hit_spans(x, threshold_v, start, stop, hdt_samples)
+    return sp.first, sp.last
 
 
 def peak(
-    x: np.ndarray,
-    start: np.ndarray,
-    end: np.ndarray,
-    pdt_samples: float = np.inf,
+    x: np.ndarray, spans: HitSpans, pdt_samples: float = np.inf
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Peak sample index and peak amplitude ``|v|`` (volts) in [start, end] of each hit.
+    """Peak sample index and peak amplitude ``|v|`` (volts) of each hit.
 
     With a finite peak definition time (samples) the search stops at the first new running
-    maximum that is not exceeded within PDT; ties resolve to the earliest sample. Hits with
-    ``end < start`` give index -1 and NaN.
+    maximum that is not exceeded within PDT; ties resolve to the earliest sample. Windows
+    without a hit give index -1 and NaN. Only exceedances can be new maxima (the first sample
+    of a hit already reaches the threshold), so the search runs over ``spans.ex``.
     """
-    start = np.asarray(start, np.int64)
-    end = np.asarray(end, np.int64)
-    ok = (start >= 0) & (end >= start)
-    index = np.full(len(start), -1, dtype=np.int64)
-    value = np.full(len(start), np.nan)
-    if not ok.any():
+    n_w = len(spans.first)
+    index = np.full(n_w, -1, dtype=np.int64)
+    value = np.full(n_w, np.nan)
+    if len(spans.n_ex) == 0:
         return index, value
-    s, e = start[ok], end[ok]
-    n = e - s + 1
-    idx = _ranges(s, e + 1)
-    a = np.abs(x[idx])
+    ex = spans.ex
+    a = np.abs(x[ex])
+    h = spans.labels()
     scale = float(a.max()) or 1.0
-    h = np.repeat(np.arange(len(s)), n)
     # segmented running maximum: hit h lives in [2h, 2h+1] after scaling, so the maximum never
     # leaks across hits (relative resolution ~ 2 n_hits * 1e-16, far below any ADC step)
     v = a / scale + 2.0 * h
@@ -261,19 +324,40 @@ def peak(
     new = np.empty(len(v), dtype=bool)
     new[0] = True
     new[1:] = v[1:] > run[:-1]  # strictly larger: earliest sample wins ties
-    first = np.cumsum(n) - n
+    first = spans.offsets()
     new[first] = True
     rec = np.flatnonzero(new)
     rh = h[rec]
     # stop at record k if the next record of the same hit comes later than PDT
     stop = np.ones(len(rec), dtype=bool)
-    stop[:-1] = (np.diff(rec) > pdt_samples) | (np.diff(rh) != 0)
+    stop[:-1] = (np.diff(ex[rec]) > pdt_samples) | (np.diff(rh) != 0)
     si = np.flatnonzero(stop)
     k0 = np.searchsorted(rec, first)
     pk = rec[si[np.searchsorted(si, k0)]]
-    index[ok] = idx[pk]
-    value[ok] = a[pk]
+    vi = np.flatnonzero(spans.valid)
+    index[vi] = ex[pk]
+    value[vi] = a[pk]
     return index, value
+
+
+def counts(x: np.ndarray, spans: HitSpans) -> np.ndarray:
+    """Counts: rising crossings of ``+thr`` in each hit's samples [start, end] (int64).
+
+    A sample ``k > start`` counts when ``v[k] >= thr > v[k-1]``; the start sample counts when
+    ``v[start] >= thr`` (the hit opened on a positive excursion). No hysteresis. Computed on
+    the positive exceedances: one counts unless the sample before it is one too.
+    """
+    out = np.zeros(len(spans.first), dtype=np.int64)
+    if len(spans.n_ex) == 0:
+        return out
+    h = spans.labels()
+    thr = spans.threshold_v[spans.valid]
+    p = np.flatnonzero(x[spans.ex] >= thr[h])
+    hp, xp = h[p], spans.ex[p]
+    rising = np.ones(len(p), dtype=bool)
+    rising[1:] = (hp[1:] != hp[:-1]) | (xp[1:] - xp[:-1] > 1)
+    out[spans.valid] = np.bincount(hp[rising], minlength=len(spans.n_ex))
+    return out
 
 
 def _interp_matrix(half: int, span: int, steps: int) -> np.ndarray:
@@ -320,59 +404,54 @@ def interpolated_peak(
 
 def clipped(
     x: np.ndarray,
-    start: np.ndarray,
-    end: np.ndarray,
+    spans: HitSpans,
     peak_v: np.ndarray,
     clip_v: float | np.ndarray | None = None,
     run: int = 3,
 ) -> np.ndarray:
     """Whether a hit has saturated samples (flagged, not rejected).
 
-    With ``clip_v`` (the recorder's full-scale voltage): any ``|v| >= clip_v`` in [start, end].
-    Without: a run of ``run`` or more consecutive samples at exactly the peak ``|v|`` in a hit
-    that takes at least 256 distinct ``|v|`` levels, so that the flat crest of a coarsely
-    quantised signal a few ADC steps above threshold is not mistaken for clipping.
+    With ``clip_v`` (the recorder's full-scale voltage): any ``|v| >= clip_v`` in the hit.
+    Without: a run of ``run`` or more consecutive samples at exactly the (sampled) peak
+    ``|v|`` in a hit that takes at least 256 distinct ``|v|`` levels, so that the flat crest
+    of a coarsely quantised signal a few ADC steps above threshold is not mistaken for
+    clipping.
     """
-    start = np.asarray(start, np.int64)
-    end = np.asarray(end, np.int64)
-    ok = (start >= 0) & (end >= start)
-    out = np.zeros(len(start), dtype=bool)
-    if not ok.any():
+    out = np.zeros(len(spans.first), dtype=bool)
+    if len(spans.n_ex) == 0:
         return out
-    s, e = start[ok], end[ok]
-    n = e - s + 1
-    idx = _ranges(s, e + 1)
-    a = np.abs(x[idx])
+    vi = np.flatnonzero(spans.valid)
+    h = spans.labels()
+    a = np.abs(x[spans.ex])
     if clip_v is not None:
-        c = np.broadcast_to(np.asarray(clip_v, float), start.shape)[ok]
-        out[ok] = _seg_sum((a >= np.repeat(c, n)).astype(np.int64), n) > 0
+        c = np.broadcast_to(np.asarray(clip_v, float), spans.first.shape)[vi]
+        hit = np.bincount(h[a >= c[h]], minlength=len(vi)) > 0
+        out[vi] = hit
         return out
-    pk = np.repeat(np.asarray(peak_v, float)[ok], n)
-    at = a == pk
-    # run of `run` equal samples: count positions k with at[k..k+run-1] all true, same hit
-    h = np.repeat(np.arange(len(s)), n)
-    win = at.copy()
+    at = a == np.asarray(peak_v, float)[vi][h]
+    ok = at.copy()
     for j in range(1, run):  # loop over the run length (3), not over samples
         nxt = np.zeros(len(at), dtype=bool)
-        nxt[:-j] = at[j:] & (h[j:] == h[:-j])
-        win &= nxt
-    has_run = _seg_sum(win.astype(np.int64), n) > 0
-    # a quantised signal only a few steps high also has flat crests: require that the hit
-    # takes at least 256 distinct |v| levels (counted only for the few hits with a plateau)
+        nxt[:-j] = at[j:] & (spans.ex[j:] - spans.ex[:-j] == j) & (h[j:] == h[:-j])
+        ok &= nxt
+    has_run = np.bincount(h[ok], minlength=len(vi)) > 0
     cand = np.flatnonzero(has_run)
     if len(cand):
-        sel = has_run[h]
-        key = np.lexsort((a[sel], h[sel]))
-        hv, av = h[sel][key], a[sel][key]
+        # distinct |v| levels, counted only for the few hits with a plateau
+        s, e = spans.first[vi[cand]], spans.last[vi[cand]]
+        n = e - s + 1
+        hv = np.repeat(np.arange(len(cand)), n)
+        av = np.abs(x[_ranges(s, e + 1)])
+        key = np.lexsort((av, hv))
+        hv, av = hv[key], av[key]
         new = np.ones(len(av), dtype=bool)
         new[1:] = (hv[1:] != hv[:-1]) | (av[1:] != av[:-1])
-        levels = np.bincount(hv[new], minlength=len(s))
-        has_run &= levels >= 256
-    out[ok] = has_run
+        levels = np.bincount(hv[new], minlength=len(cand))
+        has_run[cand] = levels >= 256
+    out[vi] = has_run
     return out
 
 
-# ----------------------------------------------------------------------------- records
 def segment_features(
     x: np.ndarray,
     fs: float,
@@ -396,9 +475,9 @@ def segment_features(
     """
     start = np.asarray(start, np.int64)
     stop = np.asarray(stop, np.int64)
-    thr = np.broadcast_to(np.asarray(threshold_v, float), start.shape)
-    first, last = signal_bounds(x, thr, start, stop, hdt_samples)
-    pk_i, pk_v = peak(x, first, last, pdt_samples)
+    spans = hit_spans(x, threshold_v, start, stop, hdt_samples)
+    first, last = spans.first, spans.last
+    pk_i, pk_v = peak(x, spans, pdt_samples)
     sampled = pk_v
     if interpolate:
         pk_v = interpolated_peak(x, pk_i, start, stop - 1)
@@ -417,10 +496,10 @@ def segment_features(
         "signal_strength_vs": signal_strength_vs(x, fs, first, last),
         "duration_s": np.where(has, duration_s(first, last, fs), np.nan),
         "rise_time_s": np.where(has, rise_time_s(first, pk_i, fs), np.nan),
-        "counts": counts(x, thr, first, last),
+        "counts": counts(x, spans),
         "rms_noise_v": noise,
         "snr_db": snr_db(pk_v, noise),
-        "clipped": clipped(x, first, last, sampled, clip_v),
+        "clipped": clipped(x, spans, sampled, clip_v),
     }
 
 
