@@ -302,7 +302,7 @@ def default_grid_step(params: Any, eps_top: float) -> float:
         k_eff = float(params.K)
     width = 1.0 / max(p0max * max(k_eff, 1.0), 1e-300)
     # factors measured against adaptive quadrature (benchmarks/bench_cdm.py): rel err < 1e-6
-    h = min(eps_top / 10000.0, width / 12.0, params.beta / 40.0, params.eps_d / 80.0)
+    h = min(eps_top / 20000.0, width / 12.0, params.beta / 40.0, params.eps_d / 80.0)
     return max(h, eps_top / 1.0e6)  # cap the cost at a million nodes (about 0.5 s)
 
 

@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from cdm.disorder import Weibull
 from cdm.errors import NumericalError, ParameterError
 
 __all__ = ["make_births", "run_matrix", "run_records", "run_stepped"]
@@ -56,6 +57,13 @@ def _strain(params: Any, y: np.ndarray) -> np.ndarray:
     return params.eps_d * y ** (1.0 / params.alpha)
 
 
+def _strain_from_hazard(params: Any, L: np.ndarray) -> np.ndarray:
+    """Local strain whose threshold has cumulative hazard L (one power for Weibull)."""
+    if isinstance(params.disorder, Weibull):
+        return params.eps_d * L ** (1.0 / (params.alpha * params.disorder.m))
+    return _strain(params, params.disorder.hazard_inv(L))
+
+
 def _hazard_budget(params: Any, xmax: np.ndarray) -> np.ndarray:
     """Cumulative hazard of the largest local strain each line reaches."""
     with np.errstate(over="ignore"):
@@ -87,7 +95,11 @@ def run_records(params: Any, births: np.ndarray, eps_max: float, rng: np.random.
         # -ln(1 - w) > 0, w = exp(-L) = P(next draw > L); the two-branch log1mexp keeps it
         # accurate (and non-zero) for small and for large L alike
         with np.errstate(divide="ignore", over="ignore"):
-            rate = np.where(L > _LN2, -np.log1p(-np.exp(-L)), -np.log(-np.expm1(-L)))
+            rate = np.exp(-L)
+            np.negative(np.log1p(-rate, out=rate), out=rate)
+            small = L < _LN2  # mostly the first round only
+            if small.any():
+                rate[small] = -np.log(-np.expm1(-L[small]))
             gap = rng.standard_exponential(line.size)
             gap /= rate  # rate underflows to 0 only beyond L ~ 745: gap = inf, capped below
         np.floor(gap, out=gap)
@@ -110,7 +122,8 @@ def run_records(params: Any, births: np.ndarray, eps_max: float, rng: np.random.
         line, L, n, Lmax = line[alive], L[alive], n[alive], Lmax[alive]
     lines = np.concatenate(out_line) if out_line else np.zeros(0, np.int64)
     Ls = np.concatenate(out_L) if out_L else np.zeros(0)
-    eps = births[lines] + _strain(params, params.disorder.hazard_inv(Ls))
+    eps = _strain_from_hazard(params, Ls)
+    eps += births[lines]
     return {
         "line": lines.astype(np.int64, copy=False),
         "eps": np.minimum(eps, eps_max),

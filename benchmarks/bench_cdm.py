@@ -1,0 +1,241 @@
+"""Speed and accuracy of the cdm engines and of the eq. (1) integrator, side by side.
+
+Run ``python -m benchmarks.bench_cdm [--quick]``; writes ``docs/bench_cdm.json`` and
+``docs/bench_cdm.png``. All timings are wall-clock seconds measured in one run on one core
+(the machine may be shared: compare the ratios, which are measured side by side).
+
+1. Records sampler throughput (events/s) for the paper preset with K = 1000, N0 up to 1e6:
+   the sampler alone (engine + time ordering: a time-sorted catalog of arrays) and the full
+   ``cdm.simulate`` DataFrame (positions, heights, force jumps).
+2. Time versus error of records, matrix and stepped (several d_eps): error = bias of the mean
+   avalanche size against the exact analytic mean (spec: +5 % at 1e-3, +0.8 % at 1e-4).
+3. Speed ratio records / stepped at d_eps = 1e-5 (unbiased), same N0 and eps_max.
+4. Eq. (1) on a 1e4-point grid: integration step versus max relative error against adaptive
+   quadrature (scipy.integrate.quad, epsrel 1e-12) and versus time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+import cdm
+from cdm.engines import make_births, run_matrix, run_records, run_stepped
+from cdm.simulate import time_order
+
+DOCS = Path(__file__).resolve().parent.parent / "docs"
+
+
+def _best(fn, repeat: int, cpu: bool = False):
+    """Best wall time of ``repeat`` calls (and best process CPU time when ``cpu``)."""
+    best, best_cpu, out = math.inf, math.inf, None
+    for _ in range(repeat):
+        t0, c0 = time.perf_counter(), time.process_time()
+        out = fn()
+        best = min(best, time.perf_counter() - t0)
+        best_cpu = min(best_cpu, time.process_time() - c0)
+    return (best, best_cpu, out) if cpu else (best, out)
+
+
+def bench_throughput(n0s: list[int], repeat: int) -> list[dict]:
+    rows = []
+    for n0 in n0s:
+        p = cdm.Params.preset("paper", N0=n0, K=1000)
+        b = make_births(p)
+
+        def sampler(p=p, b=b):
+            ev = run_records(p, b, 0.1, np.random.default_rng(1))
+            _order, eps = time_order(ev["eps"], return_sorted=True)
+            return eps.size
+
+        t_s, c_s, n = _best(sampler, repeat, cpu=True)
+        t_f, c_f, df = _best(lambda p=p: cdm.simulate(p, 0.1, seed=1), max(1, repeat - 1),
+                             cpu=True)
+        rows.append({"N0": n0, "K": 1000, "events": int(n), "sampler_s": t_s,
+                     "sampler_cpu_s": c_s, "sampler_events_per_s": n / t_s,
+                     "sampler_events_per_cpu_s": n / c_s, "simulate_s": t_f,
+                     "simulate_cpu_s": c_f, "simulate_events_per_s": len(df) / t_f,
+                     "simulate_events_per_cpu_s": len(df) / c_f})
+        print(f"records N0={n0:>8}: {n} events, sampler {n / t_s / 1e6:.2f} M/s wall "
+              f"({n / c_s / 1e6:.2f} M/s CPU), simulate {len(df) / t_f / 1e6:.2f} M/s wall "
+              f"({len(df) / c_f / 1e6:.2f} M/s CPU)")
+    return rows
+
+
+def _exact_mean_size(p: cdm.Params, eps_max: float) -> float:
+    s = np.arange(1, int(p.K) + 1)
+    D = cdm.size_distribution(p, s, eps_max)
+    return float((s * D).sum() / D.sum())
+
+
+def bench_engines(n0: int, d_epss: list[float], eps_max: float = 0.1) -> list[dict]:
+    p = cdm.Params.preset("paper", N0=n0)
+    exact = _exact_mean_size(p, eps_max)
+    b = make_births(p)
+    rows = []
+    runs = [("records", None), ("matrix", None)] + [("stepped", d) for d in d_epss]
+    for method, d in runs:
+        rng = np.random.default_rng(5)
+        t0 = time.perf_counter()
+        if method == "records":
+            ev = run_records(p, b, eps_max, rng)
+        elif method == "matrix":
+            ev = run_matrix(p, b, eps_max, rng)
+        else:
+            ev = run_stepped(p, b, eps_max, rng, d)
+        dt = time.perf_counter() - t0
+        s = ev["s"]
+        bias = s.mean() / exact - 1
+        se = s.std() / math.sqrt(s.size) / exact
+        rows.append({"method": method, "d_eps": d, "N0": n0, "events": int(s.size),
+                     "time_s": dt, "mean_size": float(s.mean()), "exact_mean_size": exact,
+                     "bias": float(bias), "bias_se": float(se)})
+        lab = method if d is None else f"stepped d_eps={d:g}"
+        print(f"{lab:>22}: {dt:8.3f} s, mean size bias {100 * bias:+.2f} % "
+              f"(+- {100 * se:.2f} %)")
+    return rows
+
+
+def bench_ratio(n0: int, repeat: int, eps_max: float = 0.1, d_eps: float = 1e-5) -> dict:
+    p = cdm.Params.preset("paper", N0=n0)
+    b = make_births(p)
+    t_rec, _ = _best(lambda: run_records(p, b, eps_max, np.random.default_rng(2)), repeat)
+    t_sim, _ = _best(lambda: cdm.simulate(p, eps_max, seed=2), repeat)
+    t0 = time.perf_counter()
+    run_stepped(p, b, eps_max, np.random.default_rng(2), d_eps)
+    t_step = time.perf_counter() - t0
+    out = {"N0": n0, "eps_max": eps_max, "d_eps": d_eps, "records_engine_s": t_rec,
+           "records_simulate_s": t_sim, "stepped_engine_s": t_step,
+           "ratio_engine": t_step / t_rec, "ratio_simulate": t_step / t_sim}
+    print(f"records vs stepped (d_eps={d_eps:g}, N0={n0}): engine x{t_step / t_rec:.0f}, "
+          f"full simulate x{t_step / t_sim:.0f}")
+    return out
+
+
+def _quad_full(p: cdm.Params, e: float) -> float:
+    from scipy.integrate import quad
+
+    def f(x: float) -> float:
+        return math.exp(-(e - x) / p.beta) / p.beta * float(cdm.sigma(p, x, form="fixed"))
+
+    return quad(f, 0.0, e, limit=1000, epsabs=0.0, epsrel=1e-12)[0]
+
+
+def bench_integrator(presets: list[tuple[str, cdm.Params]], steps: list[float],
+                     repeat: int) -> list[dict]:
+    from cdm.analytic import default_grid_step
+
+    eps = np.linspace(0.0, 0.1, 10001)
+    idx = np.linspace(40, 10000, 20).astype(int)
+    rows = []
+    for name, p in presets:
+        ref = np.array([_quad_full(p, eps[i]) for i in idx])
+        h_def = default_grid_step(p, 0.1)
+        for h in [*steps, None]:
+            t, s = _best(lambda h=h, p=p: cdm.sigma(p, eps, grid_step=h), repeat)
+            err = float(np.max(np.abs(s[idx] / ref - 1)))
+            rows.append({"preset": name, "grid_step": h if h is not None else h_def,
+                         "default": h is None, "time_s": t, "max_rel_error": err,
+                         "points": eps.size})
+            lab = "default" if h is None else f"{h:g}"
+            print(f"eq.(1) {name:>12} step {lab:>8}: {1e3 * t:7.1f} ms, max rel err {err:.1e}")
+    return rows
+
+
+def plot(res: dict, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(1, 3, figsize=(15, 4.6))
+    t = res["throughput"]
+    n0 = [r["N0"] for r in t]
+    ax[0].loglog(n0, [r["sampler_events_per_cpu_s"] for r in t], "o-", color="C0",
+                 label="records sampler + time order, per CPU s")
+    ax[0].loglog(n0, [r["sampler_events_per_s"] for r in t], "o:", color="C0", alpha=0.6,
+                 label="same, per wall s (shared machine)")
+    ax[0].loglog(n0, [r["simulate_events_per_cpu_s"] for r in t], "s--", color="C1",
+                 label="cdm.simulate DataFrame, per CPU s")
+    ax[0].axhline(5e6, color="k", lw=0.8, ls=":", label="target 5e6 events/s")
+    ax[0].set_xlabel("N0 (lines), K = 1000")
+    ax[0].set_ylabel("throughput (events / s, one core)")
+    ax[0].set_title("records sampler throughput")
+    ax[0].legend(fontsize=8)
+
+    e = res["engines"]
+    for r in e:
+        err = max(abs(r["bias"]), r["bias_se"]) * 100
+        if r["method"] == "stepped":
+            ax[1].errorbar(r["time_s"], err, yerr=100 * r["bias_se"], fmt="o", color="C3")
+            ax[1].annotate(f"stepped {r['d_eps']:g}", (r["time_s"], err), fontsize=8,
+                           xytext=(4, 4), textcoords="offset points")
+        else:
+            ax[1].errorbar(r["time_s"], err, yerr=100 * r["bias_se"], fmt="D",
+                           color="C0" if r["method"] == "records" else "C2",
+                           label=f"{r['method']} (exact; bar = 1 s.e.)")
+    ax[1].set_xscale("log")
+    ax[1].set_yscale("log")
+    ax[1].set_xlabel("engine time (s)")
+    ax[1].set_ylabel("|mean size bias| (%), or its s.e. if larger")
+    ax[1].set_title(f"engines side by side, N0 = {e[0]['N0']}, eps_max = 0.1")
+    ax[1].legend(fontsize=8)
+
+    g = res["integrator"]
+    for name in dict.fromkeys(r["preset"] for r in g):
+        rows = sorted([r for r in g if r["preset"] == name and not r["default"]],
+                      key=lambda r: r["grid_step"])
+        ax[2].loglog([r["grid_step"] for r in rows], [max(r["max_rel_error"], 1e-16)
+                                                      for r in rows], "o-", label=name)
+        d = next(r for r in g if r["preset"] == name and r["default"])
+        ax[2].loglog(d["grid_step"], max(d["max_rel_error"], 1e-16), "k*", ms=12)
+        for r in [*rows, d]:
+            ax[2].annotate(f"{1e3 * r['time_s']:.0f} ms", (r["grid_step"],
+                           max(r["max_rel_error"], 1e-16)), fontsize=7, xytext=(3, -9),
+                           textcoords="offset points")
+    ax[2].axhline(1e-6, color="k", lw=0.8, ls=":", label="target 1e-6")
+    ax[2].set_xlabel("integration step (strain)")
+    ax[2].set_ylabel("max relative error vs adaptive quad")
+    ax[2].set_title("eq. (1) on 1e4 points (star: default step; labels: time)")
+    ax[2].legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def main(argv: list[str] | None = None) -> dict:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="small sizes, < 60 s")
+    args = ap.parse_args(argv)
+    t0 = time.perf_counter()
+    quick = args.quick
+    res = {
+        "note": "wall-clock seconds on one core of a shared machine, measured side by side in "
+                "one run; compare ratios",
+        "quick": quick,
+        "throughput": bench_throughput([10_000, 100_000] if quick else
+                                       [10_000, 100_000, 1_000_000], repeat=2 if quick else 3),
+        "engines": bench_engines(20_000 if quick else 100_000,
+                                 [1e-3, 3e-4, 1e-4] if quick else [1e-3, 3e-4, 1e-4, 3e-5]),
+        "ratio_1e-5": bench_ratio(784, repeat=5),
+        "integrator": bench_integrator(
+            [("paper", cdm.Params.preset("paper")),
+             ("paper K=1000", cdm.Params.preset("paper", K=1000))],
+            [1e-4, 3e-5, 3e-6] if quick else [1e-4, 3e-5, 3e-6, 1e-6], repeat=3),
+    }
+    res["elapsed_s"] = time.perf_counter() - t0
+    from aekit.tables import write_json
+
+    DOCS.mkdir(exist_ok=True)
+    write_json(res, DOCS / "bench_cdm.json")
+    plot(res, DOCS / "bench_cdm.png")
+    print(f"wrote {DOCS / 'bench_cdm.json'} and .png in {res['elapsed_s']:.1f} s")
+    return res
+
+
+if __name__ == "__main__":
+    main()
