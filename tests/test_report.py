@@ -5,8 +5,6 @@ from __future__ import annotations
 import base64
 import io
 import json
-import subprocess
-import sys
 from html.parser import HTMLParser
 from pathlib import Path
 
@@ -111,8 +109,9 @@ def test_html_structure_every_figure_present_and_non_empty(report):
         assert on_disk.read_bytes() == data
         px = _png_pixels(data)
         assert px.shape[0] > 200 and px.shape[1] > 400
-        # not blank: a drawn figure has many distinct colours, a blank one a single one
-        assert np.unique(px.reshape(-1, px.shape[-1]), axis=0).shape[0] > 20, name
+        # not blank: a drawn figure has ink (non-white pixels) and contrast
+        ink = (px[..., :3] < 0.9).any(axis=-1).mean()
+        assert 0.01 < ink < 0.9 and px[..., :3].std() > 0.05, name
     assert report["json"]["figures"] == {n: f"report_{n}.png" for n in EXPECTED_FIGURES}
 
 
@@ -239,17 +238,18 @@ def test_errors_name_the_path(tmp_path):
         aekit.write_report(out, tmp_path / "r.html", truth=tmp_path / "missing.parquet")
 
 
-def test_cli_report(tmp_path):
+def test_cli_report(tmp_path, capsys):
+    from aekit.cli import main
+
     out = make_run(tmp_path, with_truth=False)
     html = tmp_path / "cli.html"
-    cmd = [sys.executable, "-m", "aekit.cli", "report", str(out), "-o", str(html),
-           "--bootstrap", "0", "--waveforms", "1"]
-    res = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
-    assert res.returncode == 0, res.stderr
-    assert str(html) in res.stdout
+    code = main(["report", str(out), "-o", str(html), "--bootstrap", "0", "--waveforms", "1"])
+    assert code == 0
+    assert str(html) in capsys.readouterr().out
     assert Path(html).stat().st_size > 50_000
     assert (tmp_path / "cli.json").is_file()
-    bad = subprocess.run([sys.executable, "-m", "aekit.cli", "report", str(tmp_path / "x"),
-                          "-o", str(html)], capture_output=True, text=True, timeout=120)
-    assert bad.returncode == 2
-    assert len(bad.stderr.strip().splitlines()) == 1 and str(tmp_path / "x") in bad.stderr
+    assert main(["report", str(tmp_path / "x"), "-o", str(html)]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and str(tmp_path / "x") in err
+    assert main(["report", str(out), "-o", str(html), "--waveforms", "-1"]) == 2
+    assert "--waveforms" in capsys.readouterr().err
