@@ -45,6 +45,7 @@ from aekit.synth.propagation import amplitudes_v, distances_m, travel_ns
 from aekit.synth.waveforms import (
     INT16_MAX,
     BurstShape,
+    burst,
     burst_matrix,
     event_window_noise,
     quantize,
@@ -282,7 +283,8 @@ def synthesize(
     -------
     DataFrame
         The truth, one row per (event, channel): event_id, channel, arrival_ns, arrival_s,
-        amplitude_v, distance_m, snr_db, file plus recorded, record (TRAI, -1 if not
+        amplitude_v (continuous noise-free peak), distance_m, snr_db, file plus
+        peak_sampled_v (noise-free peak on the sample grid), recorded, record (TRAI, -1 if not
         recorded or continuous), trigger_ns, record_start_ns, pretrigger, arrival_sample,
         peak_recorded_v (largest |sample| of the record), clipped, overlaps (number of other
         bursts reaching into the record), source_ns, time_s, amp_src, x_m, y_m, z_m (and eps,
@@ -404,6 +406,10 @@ def synthesize(
         t_file[:] = names[0]
         t_asample = (i0 + frac).ravel()
     a_flat = amp.ravel()
+    # noise-free peak on the sample grid: the crest at t = rise falls between samples, so
+    # the sampled peak is lower by up to 1 - cos(pi f0 / fs) and the rise slope (0.4 % here)
+    k = np.floor(shape.rise + frac.ravel())[:, None] + np.arange(-1, 3)[None, :]
+    g_peak = np.abs(burst(k - frac.ravel()[:, None], shape)).max(axis=1)
     truth = pd.DataFrame(
         {
             "event_id": cat["event_id"].to_numpy()[ee],
@@ -411,6 +417,7 @@ def synthesize(
             "arrival_ns": arrival_ns.ravel(),
             "arrival_s": arrival_ns.ravel() / 1e9,
             "amplitude_v": a_flat,
+            "peak_sampled_v": a_flat * g_peak,
             "distance_m": dist.ravel(),
             "snr_db": 20 * np.log10(a_flat / sigma),
             "file": t_file.astype(str),

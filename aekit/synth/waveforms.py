@@ -7,8 +7,10 @@ The burst (time t in seconds since the arrival, rise time T_r, decay time T_d, f
     g(t) = exp(-(t - T_r) / T_d) cos(2 pi f0 (t - T_r))    t >= T_r   (exponential decay)
 
 The envelope peaks at t = T_r where a carrier crest sits, so max |g| = 1 exactly and the
-continuous peak of ``A g`` is A: the truth's amplitude_v is the noise-free peak (the sampled
-peak is lower by at most 1 - cos(pi f0 / fs), 1.1e-4 at 150 kHz / 10 MHz).
+continuous peak of ``A g`` is A: the truth's amplitude_v is the noise-free peak. The sampled
+peak is lower: the crest falls between samples (up to 1 - cos(pi f0 / fs) = 1.1e-3 at
+150 kHz / 10 MHz) on the rise slope (up to 0.5 / (T_r fs) = 2.5e-3); the truth's
+peak_sampled_v gives it exactly.
 
 Speed: evaluating cos and exp per sample costs ~70 ns here; :func:`burst_matrix` instead
 writes the decaying part as Re[exp(lambda k) C_r] with one complex template over the record
