@@ -31,6 +31,7 @@ from aekit.pickers._common import aic_curve, log_quality, parabolic, samples, wi
 
 _CAL_SNR_DB = np.arange(-3.0, 61.0, 3.0)  # raw SNR grid of the calibration (dB)
 _CAL_RECORDS = 64
+_LEAD, _TAIL = 0.5, 0.25  # AIC window around the detection, in units of L
 _CAL_SEED = 20050538  # fixed: the calibration is part of the method, not of the data
 
 
@@ -91,8 +92,8 @@ def _stages(
     coarse = kb[jb] * block
     # step 3: AIC on the band-passed samples in [coarse - L/2, coarse + L/4 + 2 block) (the
     # energy ratio peaks a little early, where the 'after' window is all burst)
-    lead = max(L // 2, 12)
-    width = lead + max(L // 4, 8) + 2 * block
+    lead = max(int(_LEAD * L), 12) + block
+    width = lead + max(int(_TAIL * L), 8) + 2 * block
     e = max(3, L // 50)
     onset, at_edge = _window_aic(y, coarse - lead, width, e)
     # a minimum on the window edge means the detection was off: one retry centred there
