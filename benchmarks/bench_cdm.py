@@ -164,7 +164,7 @@ def plot(res: dict, path: Path) -> None:
     ax[0].axhline(5e6, color="k", lw=0.8, ls=":", label="target 5e6 events/s")
     ax[0].set_xlabel("N0 (lines), K = 1000")
     ax[0].set_ylabel("throughput (events / s, one core)")
-    ax[0].set_title("records sampler throughput")
+    ax[0].set_title("records sampler throughput", fontsize=10)
     ax[0].legend(fontsize=8)
 
     e = res["engines"]
@@ -182,7 +182,7 @@ def plot(res: dict, path: Path) -> None:
     ax[1].set_yscale("log")
     ax[1].set_xlabel("engine time (s)")
     ax[1].set_ylabel("|mean size bias| (%), or its s.e. if larger")
-    ax[1].set_title(f"engines side by side, N0 = {e[0]['N0']}, eps_max = 0.1")
+    ax[1].set_title(f"engines side by side, N0 = {e[0]['N0']}, eps_max = 0.1", fontsize=10)
     ax[1].legend(fontsize=8)
 
     g = res["integrator"]
@@ -195,12 +195,12 @@ def plot(res: dict, path: Path) -> None:
         ax[2].loglog(d["grid_step"], max(d["max_rel_error"], 1e-16), "k*", ms=12)
         for r in [*rows, d]:
             ax[2].annotate(f"{1e3 * r['time_s']:.0f} ms", (r["grid_step"],
-                           max(r["max_rel_error"], 1e-16)), fontsize=7, xytext=(3, -9),
-                           textcoords="offset points")
+                           max(r["max_rel_error"], 1e-16)), fontsize=7, xytext=(4, -10),
+                           textcoords="offset points", color=ax[2].lines[-2].get_color())
     ax[2].axhline(1e-6, color="k", lw=0.8, ls=":", label="target 1e-6")
     ax[2].set_xlabel("integration step (strain)")
     ax[2].set_ylabel("max relative error vs adaptive quad")
-    ax[2].set_title("eq. (1) on 1e4 points (star: default step; labels: time)")
+    ax[2].set_title("eq. (1), 1e4 points (star: default step)", fontsize=10)
     ax[2].legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -224,7 +224,7 @@ def main(argv: list[str] | None = None) -> dict:
         "ratio_1e-5": bench_ratio(784, repeat=5),
         "integrator": bench_integrator(
             [("paper", cdm.Params.preset("paper")),
-             ("paper K=1000", cdm.Params.preset("paper", K=1000))],
+             ("literal", cdm.Params.preset("literal"))],
             [1e-4, 3e-5, 3e-6] if quick else [1e-4, 3e-5, 3e-6, 1e-6], repeat=3),
     }
     res["elapsed_s"] = time.perf_counter() - t0
