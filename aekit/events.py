@@ -75,6 +75,17 @@ def _n_distinct(group: np.ndarray, value: np.ndarray, n_groups: int) -> np.ndarr
     return np.bincount(pairs // (int(value.max()) + 1), minlength=n_groups)
 
 
+def _dense_channels(ch: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Distinct channel numbers and each hit's index among them (O(n) for small numbers)."""
+    if len(ch) and ch.min() >= 0 and ch.max() < 1 << 20:
+        uniq = np.flatnonzero(np.bincount(ch))
+        lut = np.zeros(int(ch.max()) + 1, np.int64)
+        lut[uniq] = np.arange(len(uniq))
+        return uniq.astype(np.int64), lut[ch]
+    uniq = _distinct(ch)
+    return uniq, np.searchsorted(uniq, ch)
+
+
 def channel_functions(
     channels: Mapping[int, Any] | Iterable[int] | None, present: np.ndarray
 ) -> dict[int, int]:
@@ -416,12 +427,11 @@ def _associate(
     else:
         order = np.lexsort((ch_all, t_all))
         t, ch = t_all[order], ch_all[order]
-    n_tot = int(n_channels) if n_channels is not None else len(_distinct(ch))
+    uniq, cpos = _dense_channels(ch)
+    n_tot = int(n_channels) if n_channels is not None else len(uniq)
     xt = crosstalk_flags(t, ch, tol, n_tot)
-    funcs = channel_functions(channels, ch)
-    uniq = np.array(sorted(funcs), dtype=np.int64)
+    funcs = channel_functions(channels, uniq)
     code = np.array([funcs[c] for c in uniq.tolist()], dtype=np.int64)
-    cpos = np.searchsorted(uniq, ch)
     fn = code[cpos] if len(ch) else np.zeros(0, np.int64)
     listed = fn != UNUSED
     if reject_crosstalk:
@@ -568,37 +578,54 @@ def build_events(
     return df[EVENT_COLUMNS + extra]
 
 
-def _join(values: np.ndarray, counts: np.ndarray, offs: np.ndarray) -> np.ndarray:
+def _join(
+    values: np.ndarray, counts: np.ndarray, offs: np.ndarray
+) -> pd.api.extensions.ExtensionArray:
     """Comma-joined decimal values per event ("3,1,2"), for non-negative int64 ``values``.
 
-    Built as one ASCII buffer with vectorised digit arithmetic, then split once: joining
-    strings per event in Python or with numpy string ufuncs was the slowest step of event
-    building (~10x slower at 1e6 hits).
+    Built as one ASCII buffer with vectorised digit arithmetic and handed to Arrow as the
+    data of a string array (offsets = bytes per event), i.e. pandas' own "str" storage:
+    joining per event in Python, with numpy string ufuncs or through Python str objects was
+    the slowest step of event building (3-10x slower at 1e6 hits).
     """
+    import pyarrow as pa
+
     v = np.asarray(values, np.int64)
     if len(counts) == 0:
-        return np.zeros(0, dtype=object)
-    if len(v) and v.min() < 0:
+        return pd.array(np.zeros(0, dtype=object), dtype="str")
+    if v.min() < 0:
         raise ParameterError("internal: _join expects non-negative integers")
     nd = np.ones(len(v), np.int64)
     p = 10
-    while len(v) and p <= v.max():  # digits per value
+    while p <= v.max():  # digits per value
         nd += v >= p
         p *= 10
     width = int(nd.max())
-    # one row per value: its digits right-aligned, then the separator; a boolean mask keeps
-    # the used cells and row-major order yields the text
-    pw = 10 ** np.arange(width - 1, -1, -1, dtype=np.int64)
+    # one row per value: its digits right-aligned, then a comma (none after an event's last
+    # value); a boolean mask keeps the used cells and row-major order yields the text
     cells = np.empty((len(v), width + 1), dtype=np.uint8)
-    cells[:, :width] = (v[:, None] // pw[None, :]) % 10 + 48
+    # digit columns from the right by repeated divmod (int32 when it fits: 2-D int64 floor
+    # division was 10x slower)
+    rest = v.astype(np.int32) if v.max() < 2**31 else v.copy()
+    for j in range(width - 1, -1, -1):
+        rest, digit = np.divmod(rest, 10)
+        cells[:, j] = digit
+    cells[:, :width] += 48
+    cells[:, width] = ord(",")
     last = np.zeros(len(v), dtype=bool)
     last[offs + counts - 1] = True
-    cells[:, width] = np.where(last, ord("\n"), ord(","))
-    keep = np.ones((len(v), width + 1), dtype=bool)
+    keep = np.empty((len(v), width + 1), dtype=bool)
     keep[:, :width] = np.arange(width)[None, :] >= (width - nd)[:, None]
-    buf = cells[keep]
-    text = buf.tobytes().decode("ascii")
-    return np.array(text.split("\n")[:-1], dtype=object)
+    keep[:, width] = ~last
+    data = cells[keep]
+    nbytes = np.add.reduceat(nd + ~last, offs)  # bytes per event
+    ends = np.cumsum(nbytes)
+    big = ends[-1] >= 2**31
+    off = np.zeros(len(counts) + 1, np.int64 if big else np.int32)
+    off[1:] = ends
+    kind = pa.LargeStringArray if big else pa.StringArray
+    arr = kind.from_buffers(len(counts), pa.py_buffer(off), pa.py_buffer(data))
+    return pd.array(arr, dtype="str")
 
 
 def _empty_events(with_ss: bool) -> pd.DataFrame:
