@@ -27,6 +27,7 @@ __all__ = ["make_births", "run_matrix", "run_records", "run_stepped"]
 
 _KMAX_INT = float(2**62)
 _LN2 = math.log(2.0)
+_BLOCK = 1 << 16  # lines per block of the records sampler (arrays stay in L2 cache)
 _CHUNK = 2_000_000  # threshold-matrix elements per chunk (16 MB of float64)
 
 
@@ -82,15 +83,23 @@ def run_records(params: Any, births: np.ndarray, eps_max: float, rng: np.random.
     """
     if params.tau != 1.0:
         raise ParameterError(f"method: 'records' is exact only for tau = 1, got {params.tau:g}")
+    born = np.flatnonzero(births < eps_max)
+    parts = [_records_block(params, births, born[i:i + _BLOCK], eps_max, rng)
+             for i in range(0, max(born.size, 1), _BLOCK)]
+    return {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}
+
+
+def _records_block(params: Any, births: np.ndarray, line: np.ndarray, eps_max: float,
+                   rng: np.random.Generator) -> dict[str, np.ndarray]:
+    """Records sampler on one block of lines (blocks keep the working arrays in cache)."""
     K = float(params.K)
-    line = np.flatnonzero(births < eps_max)
     Lmax = _hazard_budget(params, eps_max - births[line]) if math.isfinite(eps_max) \
         else np.full(line.size, np.inf)
     L = rng.standard_exponential(line.size)  # first draw is the first record
     n = np.zeros(line.size)  # draws so far = restructurings before the event (float: exact)
     keep = Lmax >= L
     line, L, n, Lmax = line[keep], L[keep], n[keep], Lmax[keep]
-    out_line, out_L, out_k, out_s = [], [], [], []
+    out_line, out_L, out_k, out_s = [line[:0]], [L[:0]], [n[:0]], [n[:0]]
     while line.size:
         # -ln(1 - w) > 0, w = exp(-L) = P(next draw > L); the two-branch log1mexp keeps it
         # accurate (and non-zero) for small and for large L alike
@@ -120,15 +129,15 @@ def run_records(params: Any, births: np.ndarray, eps_max: float, rng: np.random.
         if math.isfinite(K):
             alive &= n < K
         line, L, n, Lmax = line[alive], L[alive], n[alive], Lmax[alive]
-    lines = np.concatenate(out_line) if out_line else np.zeros(0, np.int64)
-    Ls = np.concatenate(out_L) if out_L else np.zeros(0)
-    eps = _strain_from_hazard(params, Ls)
+    lines = np.concatenate(out_line)
+    eps = _strain_from_hazard(params, np.concatenate(out_L))
     eps += births[lines]
+    np.minimum(eps, eps_max, out=eps)
     return {
         "line": lines.astype(np.int64, copy=False),
-        "eps": np.minimum(eps, eps_max),
-        "k_before": np.concatenate(out_k).astype(np.int64) if out_k else np.zeros(0, np.int64),
-        "s": np.concatenate(out_s).astype(np.int64) if out_s else np.zeros(0, np.int64),
+        "eps": eps,
+        "k_before": np.concatenate(out_k).astype(np.int64),
+        "s": np.concatenate(out_s).astype(np.int64),
     }
 
 
