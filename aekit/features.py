@@ -194,6 +194,8 @@ class HitSpans:
     ex: np.ndarray
     n_ex: np.ndarray
     threshold_v: np.ndarray
+    h: np.ndarray  # hit number (0 .. n_hits-1) of every entry of ex
+    a: np.ndarray  # |v| at every entry of ex (volts)
 
     @property
     def valid(self) -> np.ndarray:
@@ -201,7 +203,7 @@ class HitSpans:
 
     def labels(self) -> np.ndarray:
         """Hit number (0 .. n_hits-1) of every entry of ``ex``."""
-        return np.repeat(np.arange(len(self.n_ex)), self.n_ex)
+        return self.h
 
     def offsets(self) -> np.ndarray:
         return np.cumsum(self.n_ex) - self.n_ex
@@ -283,7 +285,8 @@ def hit_spans(
     vi = np.flatnonzero(first >= 0)
     n_ex = ojend[vi] - oj0[vi] + 1
     ex = pos[_ranges(oj0[vi], ojend[vi] + 1)]
-    return HitSpans(first, last, ex, n_ex, thr)
+    h = np.repeat(np.arange(len(vi)), n_ex)
+    return HitSpans(first, last, ex, n_ex, thr, h, np.abs(x[ex]))
 
 
 def signal_bounds(
@@ -313,9 +316,7 @@ def peak(
     value = np.full(n_w, np.nan)
     if len(spans.n_ex) == 0:
         return index, value
-    ex = spans.ex
-    a = np.abs(x[ex])
-    h = spans.labels()
+    ex, a, h = spans.ex, spans.a, spans.h
     scale = float(a.max()) or 1.0
     # segmented running maximum: hit h lives in [2h, 2h+1] after scaling, so the maximum never
     # leaks across hits (relative resolution ~ 2 n_hits * 1e-16, far below any ADC step)
@@ -350,9 +351,8 @@ def counts(x: np.ndarray, spans: HitSpans) -> np.ndarray:
     out = np.zeros(len(spans.first), dtype=np.int64)
     if len(spans.n_ex) == 0:
         return out
-    h = spans.labels()
-    thr = spans.threshold_v[spans.valid]
-    p = np.flatnonzero(x[spans.ex] >= thr[h])
+    h = spans.h
+    p = np.flatnonzero(x[spans.ex] > 0)  # an exceedance with v > 0 has v >= +thr
     hp, xp = h[p], spans.ex[p]
     rising = np.ones(len(p), dtype=bool)
     rising[1:] = (hp[1:] != hp[:-1]) | (xp[1:] - xp[:-1] > 1)
@@ -421,19 +421,21 @@ def clipped(
     if len(spans.n_ex) == 0:
         return out
     vi = np.flatnonzero(spans.valid)
-    h = spans.labels()
-    a = np.abs(x[spans.ex])
+    h, a = spans.h, spans.a
     if clip_v is not None:
         c = np.broadcast_to(np.asarray(clip_v, float), spans.first.shape)[vi]
         hit = np.bincount(h[a >= c[h]], minlength=len(vi)) > 0
         out[vi] = hit
         return out
-    at = a == np.asarray(peak_v, float)[vi][h]
-    ok = at.copy()
+    # samples at exactly the sampled peak (few), then runs of `run` consecutive ones
+    at = np.flatnonzero(a == np.asarray(peak_v, float)[vi][h])
+    ex_at, h_at = spans.ex[at], h[at]
+    ok = np.ones(len(at), dtype=bool)
     for j in range(1, run):  # loop over the run length (3), not over samples
         nxt = np.zeros(len(at), dtype=bool)
-        nxt[:-j] = at[j:] & (spans.ex[j:] - spans.ex[:-j] == j) & (h[j:] == h[:-j])
+        nxt[:-j] = (ex_at[j:] - ex_at[:-j] == j) & (h_at[j:] == h_at[:-j])
         ok &= nxt
+    h = h_at
     has_run = np.bincount(h[ok], minlength=len(vi)) > 0
     cand = np.flatnonzero(has_run)
     if len(cand):

@@ -42,10 +42,11 @@ def synthetic_hits(n_events: int, seed: int = 0, n_ch: int = 8) -> pd.DataFrame:
     perm = rng.random((n_events, n_ch)).argsort(axis=1) + 1  # distinct channels per event
     t = t0[ev] + rng.uniform(0, 100e-6, len(ev))
     onset_ns = np.rint(t * 1e9).astype(np.int64)
-    o = np.argsort(onset_ns, kind="stable")
+    ch = perm[ev, rank]
+    o = np.lexsort((ch, onset_ns))  # time order, ties by channel (aekit's order; vallenae too)
     return pd.DataFrame(
         {
-            "channel": perm[ev, rank][o],
+            "channel": ch[o],
             "onset_ns": onset_ns[o],
             "onset_s": onset_ns[o] / 1e9,
             "amplitude_v": rng.lognormal(-7, 1, len(ev)),
@@ -231,7 +232,7 @@ def main(argv=None) -> None:
     p.add_argument("--quick", action="store_true", help="small sizes (< 60 s)")
     args = p.parse_args(argv)
     if args.quick:
-        ev_a, ev_v, ft, rep = [300, 3_000, 30_000, 200_000], [300, 3_000, 20_000], [100, 1000], 3
+        ev_a, ev_v, ft, rep = [300, 3_000, 30_000, 200_000], [300, 3_000, 30_000], [100, 1000], 3
     else:
         ev_a = [300, 3_000, 30_000, 300_000, 1_000_000]
         ev_v, ft, rep = [300, 3_000, 30_000, 100_000], [100, 1000, 4000], 5
