@@ -221,7 +221,7 @@ def main(argv: list[str] | None = None) -> dict:
                                        [10_000, 100_000, 1_000_000], repeat=2 if quick else 3),
         "engines": bench_engines(20_000 if quick else 100_000,
                                  [1e-3, 3e-4, 1e-4] if quick else [1e-3, 3e-4, 1e-4, 3e-5]),
-        "ratio_1e-5": bench_ratio(784, repeat=5),
+        "ratio_1e-5": [bench_ratio(n, repeat=5) for n in ([784] if quick else [784, 10_000])],
         "integrator": bench_integrator(
             [("paper", cdm.Params.preset("paper")),
              ("literal", cdm.Params.preset("literal"))],
