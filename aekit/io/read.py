@@ -32,6 +32,10 @@ RECORDER_EXTENSIONS = frozenset(
      ".ascii", ".tspair", ".slist", ".segy", ".sgy", ".su"}
 )
 _REFUSED = frozenset({"PICKLE"})  # executing untrusted content
+# ObsPy's C GSE decoder crashes the interpreter (segmentation fault) on corrupt CM6 data, found
+# by tests/test_io_fuzz.py: these formats are decoded in a forked child process
+_ISOLATED = frozenset({"GSE2", "GSE1"})
+ISOLATED_TIMEOUT_S = 120.0
 _LAYOUTS = ("triggered", "continuous")
 
 
@@ -120,6 +124,8 @@ def _read_one(path: Path, fmt: str | None, kwargs: dict[str, Any]) -> tuple[Stre
         # ObsPy rounds the float32 SAC interval to microseconds: 10 MHz reads back as 0 Hz
         kw.setdefault("round_sampling_interval", False)
     try:
+        if name in _ISOLATED:
+            return _read_isolated(path, name, kw), name
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # readers warn on corrupt records; we check below
             st = obspy.read(str(path), format=name, **kw)
@@ -157,6 +163,81 @@ def _check_complete(st: Stream, path: Path, name: str) -> None:
             raise InputError(
                 f"{path}: {excess} bytes after the last complete MiniSEED record (truncated?)"
             )
+
+
+def _child_read(path: str, name: str, kw: dict[str, Any], conn: Any) -> None:
+    """In the child: read, then send plain headers (JSON) and samples (.npy, no pickle)."""
+    import io
+    import json
+
+    import obspy
+
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            st = obspy.read(path, format=name, **kw)
+        heads = [{"network": tr.stats.network, "station": tr.stats.station,
+                  "location": tr.stats.location, "channel": tr.stats.channel,
+                  "sampling_rate": float(tr.stats.sampling_rate),
+                  "start_ns": int(tr.stats.starttime.ns)} for tr in st]
+        conn.send_bytes(json.dumps({"ok": heads}).encode())
+        for tr in st:
+            buf = io.BytesIO()
+            np.save(buf, np.asarray(tr.data), allow_pickle=False)
+            conn.send_bytes(buf.getvalue())
+    except Exception as exc:
+        text = str(exc).strip().splitlines()
+        short = text[0][:160] if text else ""
+        conn.send_bytes(json.dumps({"err": f"{type(exc).__name__}: {short}"}).encode())
+    finally:
+        conn.close()
+
+
+def _read_isolated(path: Path, name: str, kw: dict[str, Any]) -> Stream:
+    """Read with ObsPy in a forked child so that a crashing C decoder cannot kill us.
+
+    Only JSON headers and .npy samples (``allow_pickle=False``) come back: nothing from the
+    child is unpickled.
+    """
+    import io
+    import json
+    import multiprocessing as mp
+
+    from obspy import UTCDateTime
+
+    ctx = mp.get_context("fork")
+    recv, send = ctx.Pipe(duplex=False)
+    proc = ctx.Process(target=_child_read, args=(str(path), name, kw, send), daemon=True)
+    proc.start()
+    send.close()
+    try:
+        if not recv.poll(ISOLATED_TIMEOUT_S):
+            raise InputError(f"{path}: {name} reader took more than {ISOLATED_TIMEOUT_S:g} s")
+        try:
+            msg = json.loads(recv.recv_bytes())
+            traces = []
+            for h in msg.get("ok", []):
+                data = np.load(io.BytesIO(recv.recv_bytes()), allow_pickle=False)
+                tr = Trace(data=data)
+                tr.stats.network, tr.stats.station = h["network"], h["station"]
+                tr.stats.location, tr.stats.channel = h["location"], h["channel"]
+                tr.stats.sampling_rate = h["sampling_rate"]
+                tr.stats.starttime = UTCDateTime(ns=h["start_ns"])
+                traces.append(tr)
+        except (EOFError, OSError, ValueError):
+            proc.join(5)
+            raise InputError(
+                f"{path}: the {name} decoder crashed on this file (exit code {proc.exitcode}); "
+                "corrupt data?"
+            ) from None
+        if "err" in msg:
+            raise InputError(f"{path}: cannot read as {name} ({msg['err']})")
+        return Stream(traces)
+    finally:
+        recv.close()
+        if proc.is_alive():
+            proc.kill()
+        proc.join(5)
 
 
 def _channel_numbers(st: Stream) -> list[int]:
