@@ -33,6 +33,10 @@ def _num(name: str, value: Any, *, lo: float | None = None, strict: bool = True,
     return value
 
 
+def _is_pos(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v > 0
+
+
 @dataclass(frozen=True)
 class Params:
     """Parameters of the model (paper notation), validated on construction.
@@ -44,7 +48,7 @@ class Params:
     E0 : float
         Line stiffness, force per line per unit strain^alpha (N); > 0.
     d0 : float
-        Threshold force scale (N); > 0. Unused when ``eps_d`` is given.
+        Threshold force scale (N); > 0 unless ``eps_d`` is given (then unused, may be None).
     alpha : float
         Contact-law exponent (1.5 for Hertz); > 0.
     a : float
@@ -70,7 +74,7 @@ class Params:
 
     N0: int = 784
     E0: float = 4600.0
-    d0: float = 3.0
+    d0: float | None = 3.0
     alpha: float = 1.5
     a: float = 1.01
     q: float = 1.01
@@ -89,7 +93,9 @@ class Params:
             raise ParameterError(f"N0: must be an integer >= 1, got {n0!r}")
         put(self, "N0", int(n0))
         put(self, "E0", _num("E0", self.E0, lo=0.0))
-        put(self, "d0", _num("d0", self.d0, lo=0.0))
+        if self.eps_d is None or (self.d0 is not None and _is_pos(self.d0)):
+            put(self, "d0", _num("d0", self.d0, lo=0.0))
+        # else: eps_d is given directly, d0 is informational only (may be None)
         put(self, "alpha", _num("alpha", self.alpha, lo=0.0))
         if self.a_minus_1 is not None:
             am1 = _num("a_minus_1", self.a_minus_1, lo=-1.0)

@@ -298,3 +298,11 @@ def test_engine_choice_errors():
         cdm.simulate(REF.replace(K=math.inf), 0.02, method="matrix")
     with pytest.raises(ParameterError, match="params"):
         cdm.simulate({"N0": 10}, 0.05)
+
+
+@pytest.mark.parametrize("method", ["records", "matrix", "stepped"])
+def test_empty_catalog_keeps_the_contract(method):
+    df = cdm.simulate(Params.preset("paper"), 1e-6, seed=1, method=method)  # no line born yet
+    assert len(df) == 0 and tuple(df.columns) == CATALOG_COLUMNS
+    assert df["s"].dtype == np.int64 and df["eps"].dtype == np.float64
+    assert (cdm.stress_along_catalog(df, [1e-6])["sigma_over_E0"] == 0).all()

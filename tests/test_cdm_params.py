@@ -135,3 +135,11 @@ def test_uniform_support_edges():
     assert u.hazard_inv(np.inf) == 1.0
     assert u.cum_hazard(1.0) == np.inf
     assert u.cdf(-1.0) == 0.0 and u.cdf(2.0) == 1.0
+
+
+def test_d0_may_be_omitted_when_eps_d_is_given():
+    p = Params(eps_d=0.02, d0=None)
+    assert p.eps_d == 0.02
+    assert Params.from_dict(json.loads(json.dumps(p.to_dict()))) == p
+    with pytest.raises(ParameterError, match=r"^d0"):
+        Params(d0=None)
