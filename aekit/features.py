@@ -53,6 +53,7 @@ __all__ = [
 ]
 
 EU_V2S = 1e-14  # 1 energy unit (Vallen eu) in V^2 s
+_CHUNK = 1 << 18  # samples per block in segment_features
 _UV = 1e-6  # reference of dB_AE: 1 microvolt at the sensor
 
 
@@ -477,7 +478,44 @@ def segment_features(
     """
     start = np.asarray(start, np.int64)
     stop = np.asarray(stop, np.int64)
-    spans = hit_spans(x, threshold_v, start, stop, hdt_samples)
+    thr = np.ascontiguousarray(np.broadcast_to(np.asarray(threshold_v, float), start.shape))
+    clip = None if clip_v is None else np.broadcast_to(np.asarray(clip_v, float), start.shape)
+    lengths = np.maximum(stop - start, 0)
+    if int(lengths.sum()) > 2 * _CHUNK and len(start) > 1:
+        # blocks of about _CHUNK samples: the arrays of one block stay in cache, which on
+        # 16 M samples of records was 2-3x faster than one pass over everything
+        order = np.argsort(start, kind="stable")
+        block = np.cumsum(lengths[order]) // _CHUNK
+        cuts = np.flatnonzero(np.diff(block)) + 1
+        parts = []
+        for idx in np.split(order, cuts):
+            ns = None if noise_start is None else np.asarray(noise_start)[idx]
+            ne = None if noise_stop is None else np.asarray(noise_stop)[idx]
+            lo = int(start[idx].min() if ns is None else min(start[idx].min(), ns.min()))
+            hi = int(stop[idx].max() if ne is None else max(stop[idx].max(), ne.max()))
+            lo, hi = max(lo, 0), min(hi, len(x))
+            sub = segment_features(
+                x[lo:hi],
+                fs,
+                thr[idx],
+                start[idx] - lo,
+                stop[idx] - lo,
+                noise_start=None if ns is None else ns - lo,
+                noise_stop=None if ne is None else ne - lo,
+                hdt_samples=hdt_samples,
+                pdt_samples=pdt_samples,
+                interpolate=interpolate,
+                clip_v=None if clip is None else clip[idx],
+            )
+            for key in ("first", "last", "peak"):
+                sub[key] = np.where(sub[key] >= 0, sub[key] + lo, -1)
+            parts.append((idx, sub))
+        out = {k: np.empty(len(start), dtype=v.dtype) for k, v in parts[0][1].items()}
+        for idx, sub in parts:
+            for k, v in sub.items():
+                out[k][idx] = v
+        return out
+    spans = hit_spans(x, thr, start, stop, hdt_samples)
     first, last = spans.first, spans.last
     pk_i, pk_v = peak(x, spans, pdt_samples)
     sampled = pk_v
@@ -501,7 +539,7 @@ def segment_features(
         "counts": counts(x, spans),
         "rms_noise_v": noise,
         "snr_db": snr_db(pk_v, noise),
-        "clipped": clipped(x, spans, sampled, clip_v),
+        "clipped": clipped(x, spans, sampled, clip),
     }
 
 
