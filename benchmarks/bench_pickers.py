@@ -104,7 +104,7 @@ def pareto(points: list[tuple[float, float, str]]) -> list[str]:
 
 def run(quick: bool) -> dict:
     m = 150 if quick else 1000
-    rounds = 2 if quick else 3
+    rounds = 3 if quick else 7
     rng = np.random.default_rng(2005)
     data = {}
     for snr in SNRS:
@@ -136,17 +136,20 @@ def run(quick: bool) -> dict:
     ratio = results["obspy.aic_simple"]["ms_per_1e6_samples"] / results[default][
         "ms_per_1e6_samples"]
     checks = {}
-    for snr, (bmed, bp90) in TARGETS.items():
+    for snr in SNRS:
         s = results[default]["snr"][str(snr)]
-        ok = s["p90"] is not None and s["p90"] <= bp90
-        if bmed is not None:
-            ok = ok and s["median"] <= bmed and s["missed"] == 0.0
-        else:
-            ok = ok and s["missed"] <= 0.10
+        ok = None  # no spec target at 40 dB: only the comparison with the anchors
+        if snr in TARGETS:
+            bmed, bp90 = TARGETS[snr]
+            ok = s["p90"] is not None and s["p90"] <= bp90
+            if bmed is not None:
+                ok = ok and s["median"] <= bmed and s["missed"] == 0.0
+            else:
+                ok = ok and s["missed"] <= 0.10
         best_anchor = min(
             (r["snr"][str(snr)]["p90_with_misses"] for r in results.values()
              if r["kind"] == "anchor"), default=np.inf)
-        checks[str(snr)] = {"target_met": bool(ok),
+        checks[str(snr)] = {"target_met": ok if ok is None else bool(ok),
                             "p90_with_misses": s["p90_with_misses"],
                             "best_anchor_p90_with_misses": best_anchor,
                             "at_or_better_than_best_anchor": bool(
@@ -189,7 +192,9 @@ def chart(res: dict, path: Path) -> None:
             shown = min(e, ceiling) if np.isfinite(e) else ceiling
             shown = max(shown, 0.05)
             aek = r["kind"] == "aekit"
-            ax.scatter(t, shown, marker="o" if aek else "s", s=46 if aek else 36,
+            star = name == f"aekit.{res['default_picker']}"
+            ax.scatter(t, shown, marker="*" if star else ("o" if aek else "s"),
+                       s=160 if star else (46 if aek else 36),
                        facecolor="C0" if aek else "none", edgecolor="C0" if aek else "C3",
                        zorder=3)
             ax.annotate(name.split(".", 1)[1][:14], (t, shown), fontsize=6, xytext=(3, 2),
@@ -209,6 +214,8 @@ def chart(res: dict, path: Path) -> None:
     axes[0].set_ylabel("p90 |onset error| (samples; misses = infinite,\nshown at the dotted "
                        "ceiling)")
     axes[0].scatter([], [], marker="o", facecolor="C0", edgecolor="C0", label="aekit")
+    axes[0].scatter([], [], marker="*", s=120, facecolor="C0", edgecolor="C0",
+                    label=f"aekit default ({res['default_picker']})")
     axes[0].scatter([], [], marker="s", facecolor="none", edgecolor="C3",
                     label="anchors (ObsPy, vallenae)")
     axes[0].legend(fontsize=7, loc="lower left")
@@ -240,10 +247,13 @@ def main(argv: list[str] | None = None) -> None:
             cells.append("      all missed  " if st["median"] is None else
                          f"{st['median']:6.2f}/{st['p90']:7.2f} {100 * st['missed']:3.0f}%")
         print(f"{name:34s} {r['ms_per_1e6_samples']:8.1f} " + " ".join(cells))
+    def verdict(v: dict) -> str:
+        t = "-" if v["target_met"] is None else ("ok" if v["target_met"] else "MISSED")
+        return t + ("" if v["at_or_better_than_best_anchor"] else " (worse than an anchor)")
+
     print(f"default {res['default_picker']}: {res['speedup_default_vs_obspy_aic_simple']:.2f}x "
-          f"faster than obspy aic_simple; targets: "
-          + ", ".join(f"{k} dB {'ok' if v['target_met'] else 'MISSED'}"
-                      for k, v in res["targets"].items()))
+          "faster than obspy aic_simple; targets: "
+          + ", ".join(f"{k} dB {verdict(v)}" for k, v in res["targets"].items()))
 
 
 if __name__ == "__main__":
