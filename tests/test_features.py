@@ -230,3 +230,28 @@ def test_features_match_vallen_hardware(vallen) -> None:
     # counts without hysteresis: 0.8-2.3 % more than the hardware's
     c = f.counts.to_numpy() / hw.counts.to_numpy()
     assert np.all((c >= 1.0) & (c < 1.03))
+
+
+def test_blocked_processing_equals_one_pass(monkeypatch) -> None:
+    import aekit.features as feat
+
+    rng = np.random.default_rng(5)
+    n = 200_000
+    x = rng.normal(0, 0.02, n)
+    starts = np.sort(rng.choice(np.arange(1000, n - 3000, 3000), 40, replace=False))
+    for s in starts:
+        x[s : s + 2000] += np.exp(-np.arange(2000) / 300) * np.sin(np.arange(2000) * 0.7)
+    # hit windows as in continuous detection, noise windows just before them, unsorted order
+    order = rng.permutation(len(starts))
+    w0, w1 = starts[order], starts[order] + 2500
+    kw = {"noise_start": w0 - 500, "noise_stop": w0, "hdt_samples": 80.0, "pdt_samples": 40.0}
+    one = feat.segment_features(x, FS, 0.2, w0, w1, interpolate=True, **kw)
+    monkeypatch.setattr(feat, "_CHUNK", 4000)  # ~2 windows per block
+    blocked = feat.segment_features(x, FS, 0.2, w0, w1, interpolate=True, **kw)
+    for key, val in one.items():
+        np.testing.assert_allclose(blocked[key], val, rtol=1e-12, err_msg=key)
+    rec = x[: 190 * 1000].reshape(190, 1000)
+    small = feat.hit_features(rec, FS, 0.2, hdt_s=50e-6)
+    monkeypatch.setattr(feat, "_CHUNK", 1 << 40)
+    whole = feat.hit_features(rec, FS, 0.2, hdt_s=50e-6)
+    np.testing.assert_allclose(small.to_numpy(float), whole.to_numpy(float), rtol=1e-12)
