@@ -165,6 +165,7 @@ def fit_column(
         res.error = f"aekit.fit unavailable ({exc})"
         return res
     options.setdefault("reference", REFERENCE)
+    options.setdefault("name", column)
     options.setdefault("reference_err", REFERENCE_ERR)
     try:
         res.fit = fit_power_law(x, discrete=discrete, **options)

@@ -291,11 +291,16 @@ def build_report(
                               **main_opts)
     energy = analysis.fit_column(src, "energy_eu", name="energy", table=src_name, unit="eu",
                                  **main_opts)
+    # secondary fits (all hits, the truth) on the range chosen for the events' amplitudes:
+    # the same range compares like with like, and a fixed range is fast on many hits
+    same_range = ({"xmin": float(amp.fit.xmin),
+                   "xmax": float(amp.fit.xmax) if np.isfinite(amp.fit.xmax) else None}
+                  if amp.fit is not None else fopts)
+    same_range = {**(fit_options or {}), **same_range, "bootstrap": 0}
     hit_amp = None
     if src_name == "events" and not run.hits.empty:
         hit_amp = analysis.fit_column(run.hits, "amplitude_v", name="hit_amplitude",
-                                      table="hits", unit="V", compare=False,
-                                      **{**fopts, "bootstrap": 0})
+                                      table="hits", unit="V", compare=False, **same_range)
     for dfit, qty, label, db in ((amp, "peak amplitude", "amplitude", True),
                                  (energy, "energy", "energy", False)):
         report[label] = dfit.to_dict()
@@ -324,7 +329,7 @@ def build_report(
             tev = analysis.true_event_amplitudes(run.truth)
             true_fit = analysis.fit_column(tev, "amplitude_v", name="true_amplitude",
                                            table="truth", unit="V", compare=False,
-                                           **{**fopts, "bootstrap": 0})
+                                           **same_range)
             report["truth"]["amplitude_true_fit"] = true_fit.to_dict()
             rec_a = amp.fit.alpha if amp.fit is not None else None
             tru_a = true_fit.fit.alpha if true_fit.fit is not None else None

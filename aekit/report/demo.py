@@ -189,7 +189,7 @@ def run_demo(
     proc = out / "processed"
     say("[3/5] process: read, pick, measure hits, build events, 30 s activity")
     t0 = time.perf_counter()
-    summary = aekit.process([rec], proc, load=load_path, progress=False)
+    summary = aekit.process([rec], proc, load=load_path)  # progress bar on a terminal
     step("process", t0, f"{summary.n_hits} hits, {summary.n_events} events, "
          f"{summary.n_failed} failed file(s) -> {proc}")
 
