@@ -159,7 +159,30 @@ def run(quick: bool) -> dict:
                           for k, r in results.items()])
         for snr in SNRS
     }
+    # the default picker at other sampling rates (records of 1024-4096 samples, onset mid-record)
+    rates = {}
+    for fs, n in ((1e6, 1024), (2e6, 2048), (5e6, 4096), (10e6, 4096)):
+        row = {}
+        for snr in SNRS:
+            on = rng.uniform(n / 2 - 100, n / 2 + 100, m // 2)
+            with np.errstate(all="ignore"):
+                row[str(snr)] = stats(pick(synthetic_burst(n, fs, on, snr, rng), fs).onset - on)
+        rates[f"{fs:g}"] = {"samples": n, "snr": row}
+    # another burst shape (20 us rise): reference calibration against the shape's own
+    shapes = {}
+    for label, opts in (("reference calibration", {}),
+                        ("calibrated for the rise", {"burst": {"rise": 20e-6}}),
+                        ("constant correction", {"correction": "constant"})):
+        row = {}
+        for snr in SNRS:
+            on = rng.uniform(1792, 2304, m // 2)
+            x = synthetic_burst(N, FS, on, snr, rng, rise=20e-6)
+            with np.errstate(all="ignore"):
+                row[str(snr)] = stats(pick(x, FS, **opts).onset - on)
+        shapes[label] = row
     return {
+        "default_at_other_rates": rates,
+        "default_on_burst_with_20us_rise": shapes,
         "setup": {"fs_hz": FS, "samples": N, "records_per_snr": m, "snr_db": list(SNRS),
                   "burst": "150 kHz, tau 100 us, abrupt onset (aekit.pickers.synthetic_burst)",
                   "onsets": "uniform [1792, 2304) samples", "seed": 2005,
@@ -247,6 +270,16 @@ def main(argv: list[str] | None = None) -> None:
             cells.append("      all missed  " if st["median"] is None else
                          f"{st['median']:6.2f}/{st['p90']:7.2f} {100 * st['missed']:3.0f}%")
         print(f"{name:34s} {r['ms_per_1e6_samples']:8.1f} " + " ".join(cells))
+    for title, block in (("default picker at other rates", {
+            k: v["snr"] for k, v in res["default_at_other_rates"].items()}),
+            ("default picker, burst with 20 us rise", res["default_on_burst_with_20us_rise"])):
+        print(title)
+        for name, row in block.items():
+            print(f"  {name:32s} " + " ".join(
+                "      all missed  " if row[str(s)]["median"] is None else
+                f"{row[str(s)]['median']:6.2f}/{row[str(s)]['p90']:7.2f} "
+                f"{100 * row[str(s)]['missed']:3.0f}%" for s in SNRS))
+
     def verdict(v: dict) -> str:
         t = "-" if v["target_met"] is None else ("ok" if v["target_met"] else "MISSED")
         return t + ("" if v["at_or_better_than_best_anchor"] else " (worse than an anchor)")
