@@ -114,6 +114,36 @@ def _gather_ints(order: np.ndarray, *cols: np.ndarray) -> list[np.ndarray]:
     return out
 
 
+def _power(x: np.ndarray, alpha: float) -> np.ndarray:
+    """x^alpha with cheap exact forms for the common exponents (Hertz 1.5, linear 1)."""
+    if alpha == 1.0:
+        return x.copy()
+    if alpha == 1.5:
+        return x * np.sqrt(x)
+    if alpha == 2.0:
+        return x * x
+    return x**alpha
+
+
+def force_jump(params: Params, x: np.ndarray, k: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """Force jump of a line (N): E0 a^k (a^s - 1) x^alpha, a^s - 1 by expm1 (a close to 1).
+
+    For finite K the factors a^k and a^s - 1 come from tables over 0..K (small, cache
+    resident), which is cheaper than two transcendentals per event.
+    """
+    ln_a = params.ln_a
+    with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+        if params.finite_K and params.K <= 1_000_000 and k.size > 4 * params.K:
+            idx = np.arange(int(params.K) + 1)
+            out = _power(x, params.alpha)
+            out *= np.exp(idx * ln_a)[k]
+            out *= np.expm1(idx * ln_a)[s]
+        else:
+            out = np.exp(k * ln_a + params.alpha * np.log(x)) * np.expm1(s * ln_a)
+        out *= params.E0
+    return out
+
+
 def time_order(eps: np.ndarray, return_sorted: bool = False):
     """Permutation that sorts strains (>= 0), identical to a stable argsort, but faster.
 
@@ -233,20 +263,12 @@ def simulate(
     else:
         eps_star = b[line]
     xloc = np.maximum(eps - eps_star, 0.0)
-    ln_a = params.ln_a
-    with np.errstate(over="ignore", divide="ignore"):
-        # dF = E0 a^k (a^s - 1) x^alpha, with expm1 for a close to 1
-        df_n = np.log(xloc)
-        df_n *= params.alpha
-        df_n += k * ln_a
-        np.exp(df_n, out=df_n)
-        df_n *= np.expm1(s * ln_a)
-        df_n *= params.E0
+    df_n = force_jump(params, xloc, k, s)
     amp = s.astype(float)
     if gamma != 1.0:
         amp **= gamma
     px, py = lattice_positions(params.N0, radius_m, child_rng(ss, "layout"))
-    pos = (px + 1j * py)[line]  # one gather for both coordinates
+    pos = (px + 1j * py)[line]  # one gather for both coordinates (columns are views of it)
     z = child_rng(ss, "z").uniform(0.0, height_m, n)
     df = pd.DataFrame({
         "event_id": np.arange(n, dtype=np.int64),
@@ -258,8 +280,8 @@ def simulate(
         "s": s,
         "df_n": df_n,
         "amp_src": amp,
-        "x_m": pos.real.copy(),
-        "y_m": pos.imag.copy(),
+        "x_m": pos.real,
+        "y_m": pos.imag,
         "z_m": z,
     }, copy=False)  # no consolidation copy of millions of rows
     df.attrs["metadata"] = {
