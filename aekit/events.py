@@ -176,16 +176,16 @@ def _lockstep(
     dt1x: int,
     dtnx: int,
     allow_multiple: bool,
-) -> tuple[np.ndarray, dict[int, int]]:
-    """Event key (index of the opening hit, -1 none) of every hit; close reason per key.
+) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray]]:
+    """Event key (index of the opening hit, -1 none) of every hit; (keys, close-reason codes).
 
     ``t`` sorted int64 ns, ``cidx`` dense channel index, ``fn`` channel function codes.
     """
     n = len(t)
     key_of = np.full(n, -1, dtype=np.int64)
-    reason: dict[int, int] = {}
+    reason: dict[int, int] = {}  # closes in the scalar tail
     if n == 0:
-        return key_of, reason
+        return key_of, (np.zeros(0, np.int64), np.zeros(0, np.int64))
     split = max(min(dt1x, dtnx), fhcdt)
     new = np.ones(n, dtype=bool)
     new[1:] = np.diff(t) > split
@@ -273,8 +273,6 @@ def _lockstep(
         mem = start | join
         key_of[h[mem]] = key[:m][mem]
         k += 1
-    for keys, codes in zip(close_keys, close_codes, strict=True):
-        reason.update(zip(keys.tolist(), codes.tolist(), strict=True))
     open_end[order], first_end[order] = is_open, first
     last_end[order], key_end[order] = last, key
     # an event open at the end of a cluster is closed by the next cluster's first hit, which
@@ -285,8 +283,12 @@ def _lockstep(
     has = nxt < nc
     tn = t[cs[nxt[has]]]
     code[has] = np.where(tn - first_end[oc[has]] > dt1x, 1, 2)
-    reason.update(zip(key_end[oc].tolist(), code.tolist(), strict=True))
-    return key_of, reason
+    # each event closes once: in the lockstep, in the scalar tail or at its cluster's end
+    keys = np.concatenate([*close_keys, np.fromiter(reason, np.int64, len(reason)), key_end[oc]])
+    codes = np.concatenate(
+        [*close_codes, np.fromiter(reason.values(), np.int64, len(reason)), code]
+    )
+    return key_of, (keys, codes)
 
 
 def _scalar_tail(
@@ -454,9 +456,8 @@ def _associate(
     opening = key[key >= 0]
     opening = opening[np.append(True, np.diff(opening) != 0)] if len(opening) else opening
     codes = np.zeros(len(opening), np.int64)
-    if reason:
-        kk = np.fromiter(reason.keys(), np.int64, len(reason))
-        vv = np.fromiter(reason.values(), np.int64, len(reason))
+    kk, vv = reason
+    if len(kk):
         codes[np.searchsorted(opening, sel[kk])] = vv
     return {
         "order": order,
@@ -487,12 +488,9 @@ def _number(key: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.
     eid = np.cumsum(newev) - 1
     event_id[mem] = eid
     idx = np.flatnonzero(mem)
-    o = np.argsort(eid, kind="stable")  # members of one event, in time order
-    counts = np.bincount(eid)
-    offs = np.cumsum(counts) - counts
-    r = np.empty(len(idx), np.int64)
-    r[o] = np.arange(len(idx)) - np.repeat(offs, counts)
-    rank[idx] = r
+    starts = np.flatnonzero(newev)  # members of one event are contiguous, in time order
+    counts = np.diff(np.append(starts, len(idx)))
+    rank[idx] = np.arange(len(idx)) - np.repeat(starts, counts)
     dt[idx] = t[idx] - t[opening[eid]]
     return event_id, rank, dt
 
@@ -553,7 +551,12 @@ def build_events(
         onset_s = hits["onset_s"].to_numpy(float)[rows[offs]]
     else:
         onset_s = (t[offs] - t[offs].min()) / 1e9
-    distinct = _n_distinct(eid, ch, n_ev)
+    uniq, cpos = _dense_channels(ch)
+    if len(uniq) <= 63:  # distinct channels per event from OR-ed bit masks, O(n)
+        bits = np.left_shift(np.uint64(1), cpos.astype(np.uint64))
+        distinct = np.bitwise_count(np.bitwise_or.reduceat(bits, offs)).astype(np.int64)
+    else:
+        distinct = _n_distinct(eid, ch, n_ev)
     out = {
         "event_id": np.arange(n_ev, dtype=np.int64),
         "onset_ns": t[offs],
