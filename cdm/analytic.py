@@ -262,8 +262,46 @@ def sigma(params: Any, eps: Any, *, form: str = "full", grid_step: float | None 
             if params.tau != 1.0:
                 return np.maximum(x, 0.0) ** params.alpha * _hardening_general(params, x)
             return np.exp(log_sigma(params, x, form="fixed"))
+    if not params.finite_K and params.tau == 1.0 and params.am1 > 0:
+        return _full_infinite_K(params, x, grid_step)
     return _convolve_creation(lambda e: sigma(params, e, form="fixed"), x, params,
                               grid_step=grid_step)
+
+
+def _scaled_exp1(z: np.ndarray) -> np.ndarray:
+    """e^z E1(z) for z > 0 without overflow (asymptotic series beyond z = 500)."""
+    z = np.asarray(z, dtype=float)
+    big = z > 500.0
+    zs = np.where(big, 1.0, z)
+    out = np.exp(zs) * special.exp1(zs)
+    zb = np.where(big, z, 1.0)
+    asym = (1.0 - 1.0 / zb + 2.0 / zb**2 - 6.0 / zb**3 + 24.0 / zb**4) / zb
+    return np.where(big, asym, out)
+
+
+def _full_infinite_K(params: Any, x: np.ndarray, grid_step: float | None) -> np.ndarray:
+    """Eq. (1) with K = inf: subtract the pole C/(eps_c - u) and convolve it exactly.
+
+    The integrand diverges as C/(eps_c - u); its convolution with the birth density is
+    (C/beta) [e^z1 E1(z1) - e^(-eps/beta) e^z0 E1(z0)], z1 = (eps_c - eps)/beta,
+    z0 = eps_c/beta (the logarithmic divergence of spec section 3). The remainder is smooth
+    and goes to the grid integrator, so the result stays accurate right up to eps_c.
+    """
+    ec, C, beta = eps_c(params), divergence_prefactor(params), params.beta
+
+    def f_reg(e: np.ndarray) -> np.ndarray:
+        below = e < ec
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            f = sigma(params, np.where(below, e, 0.0), form="fixed")
+            return np.where(below, f - C / (ec - np.where(below, e, 0.0)), 0.0)
+
+    below = x < ec
+    xb = np.where(below, x, 0.0)
+    reg = _convolve_creation(f_reg, xb, params, grid_step=grid_step)
+    with np.errstate(over="ignore", under="ignore"):
+        pole = (C / beta) * (_scaled_exp1((ec - xb) / beta)
+                             - np.exp(-xb / beta) * _scaled_exp1(np.full_like(xb, ec / beta)))
+    return np.where(below, reg + pole, np.inf)
 
 
 def force(params: Any, eps: Any, *, form: str = "full", grid_step: float | None = None

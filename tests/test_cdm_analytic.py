@@ -223,3 +223,21 @@ def test_size_law_at_one_strain_is_a_truncated_geometric():
 def test_tau_not_one_event_laws_refuse():
     with pytest.raises(cdm.ParameterError, match="tau"):
         cdm.size_distribution(REF.replace(q=1.0), [1, 2])
+
+
+def test_eq1_K_inf_accurate_right_up_to_eps_c_and_log_divergence():
+    p = REF.replace(K=math.inf, beta=0.01)
+    ec, C = cdm.eps_c(p), cdm.divergence_prefactor(p)
+    for d in (1e-3, 1e-5, 1e-7):
+        e = ec - d
+
+        def f(x: float, e: float = e) -> float:
+            return math.exp(-(e - x) / p.beta) / p.beta * float(cdm.sigma(p, x, form="fixed"))
+
+        ref = integrate.quad(f, 0.0, e, limit=2000, epsabs=0.0, epsrel=1e-12,
+                             points=[e - 10 * d])[0]
+        assert float(cdm.sigma(p, e)) == pytest.approx(ref, rel=1e-9)
+    # with creation the divergence is logarithmic: sigma ~ (C/beta) ln(beta / (eps_c - eps))
+    s1, s2 = cdm.sigma(p, [ec - 1e-8, ec - 1e-9])
+    assert (s2 - s1) / (C / p.beta * math.log(10.0)) == pytest.approx(1.0, abs=1e-4)
+    assert np.isinf(cdm.sigma(p, [ec, ec + 0.01])).all()
