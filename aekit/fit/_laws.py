@@ -132,6 +132,8 @@ def disc_cdf(alpha: np.ndarray, k: np.ndarray, lo: np.ndarray, hi: np.ndarray) -
     otherwise (alpha <= 1, bounded range) the direct + Euler-Maclaurin sums are used.
     """
     alpha, k, lo, hi = np.broadcast_arrays(*(np.asarray(v, float) for v in (alpha, k, lo, hi)))
+    shape = alpha.shape
+    alpha, k, lo, hi = (v.reshape(-1) for v in (alpha, k, lo, hi))
     fast = alpha > 1.0
     out = np.empty(alpha.shape)
     if fast.any():
@@ -147,12 +149,14 @@ def disc_cdf(alpha: np.ndarray, k: np.ndarray, lo: np.ndarray, hi: np.ndarray) -
         (s_above,) = discrete_sums(a, kk + 1.0, hh, ll, 0)
         with np.errstate(invalid="ignore"):
             out[slow] = 1.0 - s_above / s_all
-    return np.clip(out, 0.0, 1.0)
+    return np.clip(out, 0.0, 1.0).reshape(shape)
 
 
 def disc_solve(wbar: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     """MLE of alpha for the discrete law from mean(w), w = ln(k/lo); any real alpha if hi < inf."""
     wbar, lo, hi = np.broadcast_arrays(*(np.asarray(v, float) for v in (wbar, lo, hi)))
+    shape = wbar.shape
+    wbar, lo, hi = (v.reshape(-1) for v in (wbar, lo, hi))
     untr = ~np.isfinite(hi)
     a_lo = np.where(untr, 1.0 + 1e-12, ALPHA_LO)
     a_hi = np.full_like(wbar, ALPHA_HI)
@@ -167,7 +171,7 @@ def disc_solve(wbar: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
         _, m, v = disc_moments(a, lo[idx], hi[idx])
         return m, -v
 
-    return newton_decreasing(fun, wbar, a_lo, a_hi, a0)
+    return newton_decreasing(fun, wbar, a_lo, a_hi, a0).reshape(shape)
 
 
 def disc_sample(
@@ -233,6 +237,7 @@ def newton_decreasing(
             xn = xa - r / d
         bad = ~np.isfinite(xn) | (xn <= lo_a) | (xn >= hi_a)
         xn = np.where(bad, 0.5 * (lo_a + hi_a), xn)
+        xn = np.where(r == 0, xa, xn)  # already the root (the bracket has collapsed onto it)
         lo[idx], hi[idx] = lo_a, hi_a
         done = (np.abs(xn - xa) <= tol * (1.0 + np.abs(xa))) | (r == 0)
         x[idx] = xn
