@@ -64,6 +64,8 @@ RECORDER_EXTENSIONS = frozenset(
 # _TASKS_PER_WORKER tasks per worker so that the load stays balanced.
 _GROUP_BYTES = 32 * 2**20
 _TASKS_PER_WORKER = 4
+#: refuse an activity table with more windows than this (a sign of mixed time bases)
+MAX_WINDOWS = 10_000_000
 
 TaskFn = Callable[[str, Mapping[str, Any]], "tuple[pd.DataFrame, int | None]"]
 
@@ -220,9 +222,10 @@ def run_group(group: list[dict[str, Any]]) -> list[dict[str, Any]]:
 
 
 def _lost(spec: dict[str, Any], exc: BaseException) -> dict[str, Any]:
-    """Result for an input whose task was lost (its worker died on every attempt)."""
-    return {"file": spec["file"], "status": "failed", "attempts": 1 + int(spec["retries"]),
-            "error_type": type(exc).__name__, "message": _one_line(exc) or "worker lost"}
+    """Result for an input whose task was lost twice (in its group, then alone)."""
+    return {"file": spec["file"], "status": "failed", "attempts": 2,
+            "error_type": type(exc).__name__,
+            "message": f"its worker process died on every attempt ({_one_line(exc)})"[:300]}
 
 
 def _groups(specs: list[dict[str, Any]], n_workers: int, dask: bool) -> list[list[dict]]:
@@ -259,6 +262,16 @@ def _events_and_activity(
             f"events/activity: {exc.name} has not landed yet (the per-file parts are kept; "
             "rerun to resume)"
         ) from exc
+    if len(hits):
+        # mixed time bases (e.g. a .tradb without absolute start, ns since 0, beside MiniSEED
+        # files with epoch times) would ask for ~1e8 windows: say so instead of filling memory
+        span_s = float(hits["onset_s"].max())
+        if span_s / window > MAX_WINDOWS:
+            raise InputError(
+                f"inputs: hits span {span_s:.3g} s from the run start, {span_s / window:.3g} "
+                f"windows of {window:g} s (> {MAX_WINDOWS:.0e}); do the files share one time "
+                "base? (a .tradb without absolute start counts from 1970)"
+            )
     events = build_events(hits)
     load_curve = read_load_curve(load) if isinstance(load, (str, os.PathLike)) else load
     activity = window_activity(hits, events, window=window, load=load_curve)

@@ -11,8 +11,10 @@ and must be a module-level function so that dask can pickle it by reference.
 
 Robustness comes from dask itself: a task whose worker dies is rerun elsewhere (up to dask's
 ``distributed.scheduler.allowed-failures``). A group whose task is finally lost (e.g. a file that
-crashes the interpreter) is split into single items and resubmitted once, so one bad input cannot
-take its neighbours down; a single item that is lost becomes a failure result built by ``on_lost``.
+crashes the interpreter) is split into single items and resubmitted, so one bad input cannot take
+its neighbours down; a single item that is lost is rerun once more alone on the cluster (a task
+queued behind a crashing one is suspect too) and, lost again, becomes the failure result built
+by ``on_lost``.
 The order in which tasks finish never matters: callers key results by item, not by arrival.
 """
 
@@ -174,6 +176,7 @@ class Executor:
         distributed = _import_distributed()
         self.dask_version = distributed.__version__
         out: list[Any] = []
+        quarantine: list[Any] = []
         with dask_client(self.workers, self.scheduler, self.scheduler_file) as client:
             pending: dict[Any, list[Any]] = {}
             for group in groups:
@@ -184,15 +187,29 @@ class Executor:
                 group = pending.pop(fut)
                 try:
                     res = fut.result()
-                except Exception as exc:  # KilledWorker, or an error escaping fn
+                except Exception:  # KilledWorker, or an error escaping fn
                     if len(group) > 1:
                         # isolate the culprit: resubmit the items one by one
                         for item in group:
                             f1 = client.submit(fn, [item], pure=False)
                             pending[f1] = [item]
                             done.add(f1)
-                        continue
-                    res = [on_lost(group[0], exc)]
+                    else:
+                        quarantine.append(group[0])
+                    continue
+                finally:
+                    fut.release()
+                out.extend(res)
+                bar.update(len(res))
+            # A lost single item may be innocent: a task queued on the same worker as one that
+            # crashed it is counted as suspect too. Rerun each alone, one at a time, so that
+            # only a real culprit is lost again.
+            for item in quarantine:
+                fut = client.submit(fn, [item], pure=False)
+                try:
+                    res = fut.result()
+                except Exception as exc:
+                    res = [on_lost(item, exc)]
                 finally:
                     fut.release()
                 out.extend(res)

@@ -12,7 +12,7 @@ Output under ``out_dir``:
   entropy and spawn key, eps_max, method, and the run's summary statistics);
 - ``summary.csv``: one row per run — run_id, replicate, the swept parameters, seed (root
   entropy), spawn_key, n_events, n_restructurings, mean_size, max_size, exponent,
-  exponent_sigma, exponent_xmin, exponent_n_tail, catalog, error;
+  exponent_sigma, exponent_xmin, exponent_n_tail, fit_note (why a fit gave NaN), catalog, error;
 - ``summary.json``: sweep settings, versions, counts, elapsed time.
 
 Runs whose catalog is complete and was made for the same parameters and seed are reused, so an
@@ -37,7 +37,7 @@ import pandas as pd
 
 from aekit import __version__
 from aekit.batch_exec import Executor
-from aekit.errors import AekitError, InputError, NotAvailableError, ParameterError
+from aekit.errors import InputError, NotAvailableError, ParameterError
 from aekit.tables import read_metadata, read_table, versions, write_json, write_table
 
 __all__ = [
@@ -196,8 +196,9 @@ def _fit_sizes(sizes: np.ndarray, K: float) -> dict[str, float]:
         # sizes live on 1..K and follow 1/s over the whole loading: fit that whole range
         xmax = None if not math.isfinite(K) else float(K)
         res = fit_power_law(sizes, discrete=True, xmin=1, xmax=xmax)
-    except (AekitError, ValueError, ArithmeticError):
-        return nan
+    except Exception as exc:  # the fit is a summary statistic: never lose the run to it
+        text = str(exc).strip().splitlines()
+        return {**nan, "fit_note": f"{type(exc).__name__}: {text[0][:200] if text else ''}"}
     return {
         "exponent": float(getattr(res, "alpha", math.nan)),
         "exponent_sigma": float(getattr(res, "sigma", math.nan)),
@@ -384,6 +385,7 @@ def run_sweep(
         row.update({"seed": str(spec["entropy"]),
                     "spawn_key": ".".join(map(str, spec["spawn_key"]))})
         row.update({k: res.get(k, math.nan) for k in _STATS})
+        row["fit_note"] = res.get("fit_note", "")
         row["catalog"] = "" if res["error"] else os.path.relpath(spec["catalog"], out)
         row["error"] = res["error"]
         rows.append(row)

@@ -85,3 +85,12 @@ def test_default_post_is_build_events_and_activity(inputs, tmp_path):
     act = pd.read_csv(tmp_path / "activity.csv")
     want = aekit.activity(hits, events, window=1.0)
     pd.testing.assert_frame_equal(act, want.reset_index(drop=True), check_dtype=False)
+
+
+def test_mixed_time_bases_are_refused_not_expanded(tmp_path):
+    from aekit.errors import InputError
+
+    epoch = write_mseed_files(tmp_path / "in", 1, n_channels=2, seed=2)  # 2023 epoch times
+    with pytest.raises(InputError, match="time base"):
+        process([*epoch, VALLEN / "sample.tradb"], tmp_path / "o", progress=False)
+    assert len(list((tmp_path / "o" / "parts").glob("*.parquet"))) == 2  # kept for a rerun

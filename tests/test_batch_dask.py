@@ -119,6 +119,18 @@ def test_killed_worker_mid_batch_gives_the_same_tables(cluster, recs, reference,
     assert victim not in cluster.run(os.getpid).values()
 
 
+def test_real_chain_two_workers_same_bytes(cluster, recs, tmp_path):
+    from aekit.batch import detect_file
+
+    _wait_workers(cluster)
+    files = recs[:6]
+    local = process(files, tmp_path / "a", task=detect_file, window=0.01, progress=False)
+    dist = process(files, tmp_path / "b", task=detect_file, window=0.01, progress=False,
+                   scheduler=cluster)
+    assert local.n_hits == dist.n_hits > 0 and dist.backend == "dask"
+    _same(tmp_path / "a", tmp_path / "b")
+
+
 def crash_task(path, settings):
     """Kills its worker process on rec_00004 (like a decoder segfault); else the stand-in."""
     if path.endswith("rec_00004.mseed"):
@@ -131,10 +143,16 @@ def test_input_that_kills_its_worker_is_listed_and_the_rest_completes(
     cluster, recs, reference, tmp_path
 ):
     _wait_workers(cluster)
-    summary = _run(recs, tmp_path, scheduler=cluster, task=crash_task)
+    # no lost worker tolerated per task: the crash costs two worker restarts, not four
+    # (the scheduler lives in this process: set its attribute for this test only)
+    cluster.cluster.scheduler.allowed_failures = 0
+    try:
+        summary = _run(recs, tmp_path, scheduler=cluster, task=crash_task)
+    finally:
+        cluster.cluster.scheduler.allowed_failures = 1
     assert summary.n_failed == 1 and summary.exit_code == 3
     row = summary.failures.iloc[0]
     assert row["file"].endswith("rec_00004.mseed")
-    assert row["error_type"] == "KilledWorker"
+    assert row["error_type"] == "KilledWorker" and row["attempts"] == 2
     assert len(list((tmp_path / "parts").glob("*.parquet"))) == N_FILES - 1
     _wait_workers(cluster)
