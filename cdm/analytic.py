@@ -201,14 +201,23 @@ def _hardening_general(params: Any, x: np.ndarray, chunk: int = 512) -> np.ndarr
             logacc = np.logaddexp(logacc, special.logsumexp(terms, axis=1))
             logprod = lp[:, -1]
             i0 += n
-            if np.all(logprod < -800.0):
+            alive = logprod > -800.0  # products not yet negligible
+            if not alive.any():
                 break
-            if tau > 1 and np.all(logPj[:, -1] > -1e-17) and i0 <= K:
+            if tau > 1 and np.all(logPj[alive, -1] > -1e-17) and i0 <= K:
                 # P_j == 1 from here on: sum_{i=i0..K} a^(i-1) = a^(i0-1) S_{K-i0+1}(a)
                 rest = K - i0 + 1
-                tail = (i0 - 1) * ln_a + float(_log_S(np.array([ln_a]), rest)[0])
-                logacc = np.logaddexp(logacc, logprod + tail)
+                if math.isinf(rest):
+                    tail = math.inf if ln_a >= 0 else (i0 - 1) * ln_a - math.log(-math.expm1(
+                        ln_a))
+                else:
+                    tail = (i0 - 1) * ln_a + float(_log_S(np.array([ln_a]), rest)[0])
+                logacc[alive] = np.logaddexp(logacc[alive], logprod[alive] + tail)
                 break
+            if i0 > 10_000_000:
+                raise NumericalError(
+                    f"K = inf with tau = {tau:.12g}: the state sum does not converge within "
+                    "1e7 terms; give a finite K")
         if am1 == 0:
             return np.ones(shape)
         if am1 > 0:
@@ -464,13 +473,20 @@ def size_law_at(params: Any, eps: Any, s: Any) -> np.ndarray:
     _need_tau1(params, "size_law_at")
     x, s = np.broadcast_arrays(_x(eps), _sizes(s))
     logP, _ = _logPQ(params, x)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        lS = np.where(np.isfinite(logP), _log_S(np.where(np.isfinite(logP), logP, 0.0),
-                                                float(params.K)), 0.0) \
-            if params.finite_K else -np.log(-np.expm1(logP))
-        out = np.exp((s - 1) * np.where(np.isfinite(logP), logP, -np.inf) - lS)
-    out = np.where(s == 1, np.exp(-lS), out)
+    lS = _log_geometric_sum(logP, params.K)
+    with np.errstate(invalid="ignore"):
+        # s = 1 separately: (s - 1) * ln P is 0 * -inf where P = 0
+        out = np.where(s == 1, np.exp(-lS), np.exp((s - 1) * logP - lS))
     return np.where(s <= params.K, out, 0.0)
+
+
+def _log_geometric_sum(logP: np.ndarray, K: float) -> np.ndarray:
+    """ln sum_{i<K} P^i (= -ln(1 - P) for K = inf); 0 where P = 0."""
+    finite = np.isfinite(logP)
+    lp = np.where(finite, logP, 0.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        lS = _log_S(lp, float(K)) if math.isfinite(K) else -np.log(-np.expm1(lp))
+    return np.where(finite, lS, 0.0)
 
 
 def event_rate(params: Any, eps: Any, s: Any = None, *, form: str = "fixed") -> np.ndarray:
@@ -487,15 +503,9 @@ def event_rate(params: Any, eps: Any, s: Any = None, *, form: str = "fixed") -> 
         p0 = threshold_density(params, e)
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             if s is None:
-                if params.finite_K:
-                    lS = _log_S(np.where(np.isfinite(logP), logP, 0.0), float(params.K))
-                    lS = np.where(np.isfinite(logP), lS, 0.0)
-                else:
-                    lS = -np.log(-np.expm1(logP))
-                return p0 * np.exp(lS)
+                return p0 * np.exp(_log_geometric_sum(logP, params.K))
             ss = _sizes(s)
-            r = p0 * np.exp((ss - 1) * np.where(np.isfinite(logP), logP, -np.inf))
-            r = np.where(ss == 1, p0, r)
+            r = np.where(ss == 1, p0, p0 * np.exp((ss - 1) * logP))
             return np.where(ss <= params.K, r, 0.0)
 
     x = _x(eps)

@@ -241,3 +241,13 @@ def test_eq1_K_inf_accurate_right_up_to_eps_c_and_log_divergence():
     s1, s2 = cdm.sigma(p, [ec - 1e-8, ec - 1e-9])
     assert (s2 - s1) / (C / p.beta * math.log(10.0)) == pytest.approx(1.0, abs=1e-4)
     assert np.isinf(cdm.sigma(p, [ec, ec + 0.01])).all()
+
+
+def test_general_tau_with_K_inf():
+    ductile = REF.replace(q=1.01 * 1.02, K=math.inf)  # tau < 1: the state sum converges
+    eps = np.array([0.0, 0.01, 0.05, 1.0])
+    assert cdm.sigma(ductile, eps) == pytest.approx(
+        cdm.sigma(ductile.replace(K=5000), eps), rel=1e-12)
+    fragile = REF.replace(q=1.01 / 1.02, K=math.inf)  # tau > 1: runaway avalanche, infinite
+    s = cdm.sigma(fragile, eps)
+    assert s[0] == 0 and np.isinf(s[1:]).all()
