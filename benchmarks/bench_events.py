@@ -15,6 +15,9 @@ HitRecords (its construction not counted). Both give the same events (checked he
 Hit features: triggered records of 4096 samples (decaying 150 kHz burst in noise, 10 MHz);
 aekit.features.hit_features on the 2-D block against a loop over records calling vallenae's
 feature functions (peak amplitude, energy, signal strength, duration, rise time, counts).
+
+Vallen agreement: aekit.read + aekit.detect_hits on tests/data/vallen/sample.tradb against the
+hardware features of the same hits in sample.pridb (ratio and difference ranges over the 4 hits).
 """
 
 from __future__ import annotations
@@ -156,6 +159,45 @@ def bench_features(sizes, repeat) -> list[dict]:
     return rows
 
 
+def vallen_agreement() -> dict:
+    """aekit features of the 4 hits in tests/data/vallen/sample.tradb against the hardware's."""
+    import vallenae as vae
+
+    import aekit
+
+    data = Path(__file__).resolve().parent.parent / "tests" / "data" / "vallen"
+    st = aekit.read(str(data / "sample.tradb"))
+    with vae.io.PriDatabase(str(data / "sample.pridb")) as pri:
+        hw = pri.read_hits().set_index("trai")
+    out = {}
+    pairs = [
+        ("amplitude_v", "amplitude", 1.0),
+        ("energy_eu", "energy", 1.0),
+        ("signal_strength_vs", "signal_strength", 1e9),
+        ("duration_s", "duration", 1.0),
+        ("rise_time_s", "rise_time", 1.0),
+        ("counts", "counts", 1.0),
+        ("rms_noise_v", "rms", 1.0),
+    ]
+    for label, kw in (("sampled", {}), ("interpolated", {"interpolate": True})):
+        for picker in ("exceedance", None):
+            hits = aekit.detect_hits(st, picker=picker, **kw)
+            ref = hw.loc[hits["record"]]
+            rows = {}
+            for ours, theirs, scale in pairs:
+                a = hits[ours].to_numpy(float) * scale
+                b = ref[theirs].to_numpy(float)
+                rows[ours] = {
+                    "ratio_min": float(np.min(a / b)),
+                    "ratio_max": float(np.max(a / b)),
+                    "diff_min": float(np.min(a - b)),
+                    "diff_max": float(np.max(a - b)),
+                }
+            name = hits["picker"].iloc[0] if picker is None else picker
+            out[f"{label}/{name}"] = rows
+    return out
+
+
 def plot(ev_rows, ft_rows, path: Path) -> None:
     import matplotlib
 
@@ -239,6 +281,9 @@ def main(argv=None) -> None:
     t0 = time.perf_counter()
     ev_rows = bench_events(ev_a, ev_v, rep)
     ft_rows = bench_features(ft, rep)
+    vallen = vallen_agreement()
+    for k, v in vallen.items():
+        print(k, {f: (round(r["ratio_min"], 6), round(r["ratio_max"], 6)) for f, r in v.items()})
     DOCS.mkdir(exist_ok=True)
     from aekit.tables import versions, write_json
 
@@ -250,6 +295,7 @@ def main(argv=None) -> None:
         "versions": versions(),
         "events": ev_rows,
         "features": ft_rows,
+        "vallen_hardware_agreement": vallen,
         "elapsed_s": time.perf_counter() - t0,
     }
     write_json(out, DOCS / "bench_events.json")
