@@ -111,11 +111,12 @@ def write(
             st.write(str(tmp), format=fmt, **kwargs)
         except Exception as exc:  # each ObsPy writer raises its own types
             raise OutputError(f"{path}: ObsPy cannot write {fmt} ({type(exc).__name__}: "
-                              f"{str(exc).strip()[:160]})") from exc
+                              f"{' '.join(str(exc).split())[:160]})") from exc
         try:
             back = _read_back(tmp, fmt)
         except Exception as exc:
-            raise OutputError(f"{path}: {fmt} written but not readable back ({exc})") from exc
+            raise OutputError(f"{path}: {fmt} written but not readable back "
+                              f"({' '.join(str(exc).split())[:160]})") from exc
         problem = compare_streams(st, back)
         if problem is not None:
             fs = sorted({tr.stats.sampling_rate for tr in st})
