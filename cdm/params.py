@@ -8,6 +8,7 @@ d0 a force (N), strains are dimensionless. The threshold strain scale is
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass, field, fields
 from typing import Any
 
@@ -20,7 +21,7 @@ __all__ = ["PRESETS", "Params"]
 def _num(name: str, value: Any, *, lo: float | None = None, strict: bool = True,
          allow_inf: bool = False) -> float:
     """Validate a real parameter; ``lo`` is an exclusive (strict) or inclusive lower bound."""
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
         try:
             value = float(value)
         except (TypeError, ValueError):
@@ -34,7 +35,7 @@ def _num(name: str, value: Any, *, lo: float | None = None, strict: bool = True,
 
 
 def _is_pos(v: Any) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v > 0
+    return isinstance(v, numbers.Real) and not isinstance(v, bool) and math.isfinite(v) and v > 0
 
 
 @dataclass(frozen=True)
@@ -88,7 +89,7 @@ class Params:
     def __post_init__(self) -> None:
         put = object.__setattr__
         n0 = self.N0
-        if isinstance(n0, bool) or not isinstance(n0, (int, float)) or not math.isfinite(n0) \
+        if isinstance(n0, bool) or not isinstance(n0, numbers.Real) or not math.isfinite(n0) \
                 or n0 != int(n0) or n0 < 1:
             raise ParameterError(f"N0: must be an integer >= 1, got {n0!r}")
         put(self, "N0", int(n0))
@@ -106,7 +107,7 @@ class Params:
         k = self.K
         if isinstance(k, str) and k.strip().lower() in ("inf", "infinity"):
             k = math.inf
-        if isinstance(k, bool) or not isinstance(k, (int, float)) or math.isnan(k):
+        if isinstance(k, bool) or not isinstance(k, numbers.Real) or math.isnan(k):
             raise ParameterError(f"K: must be an integer >= 1 or inf, got {self.K!r}")
         if math.isinf(k):
             if k < 0:

@@ -143,3 +143,9 @@ def test_d0_may_be_omitted_when_eps_d_is_given():
     assert Params.from_dict(json.loads(json.dumps(p.to_dict()))) == p
     with pytest.raises(ParameterError, match=r"^d0"):
         Params(d0=None)
+
+
+def test_numpy_scalars_are_accepted_and_normalised():
+    p = Params(N0=np.int64(100), K=np.int64(87), beta=np.float32(0.01))
+    assert type(p.N0) is int and type(p.K) is int and type(p.beta) is float
+    json.dumps(p.to_dict())
