@@ -12,6 +12,7 @@ i.i.d. sequence advance by Exp(1). The survival function is never computed as ``
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass
 from typing import Any
 
@@ -20,6 +21,10 @@ import numpy as np
 from cdm.errors import ParameterError
 
 __all__ = ["Disorder", "Uniform", "Weibull", "disorder_from_dict"]
+
+
+def _real(v: Any) -> bool:
+    return isinstance(v, numbers.Real) and not isinstance(v, bool)
 
 
 def _arr(y: Any) -> np.ndarray:
@@ -77,8 +82,9 @@ class Weibull(Disorder):
     kind = "weibull"
 
     def __post_init__(self) -> None:
-        if not (isinstance(self.m, (int, float)) and math.isfinite(self.m) and self.m > 0):
+        if not (_real(self.m) and math.isfinite(self.m) and self.m > 0):
             raise ParameterError(f"Weibull m: must be a finite number > 0, got {self.m!r}")
+        object.__setattr__(self, "m", float(self.m))
 
     def logsf(self, y: Any) -> np.ndarray:
         y = np.maximum(_arr(y), 0.0)
@@ -116,11 +122,13 @@ class Uniform(Disorder):
     kind = "uniform"
 
     def __post_init__(self) -> None:
-        ok = all(isinstance(v, (int, float)) and math.isfinite(v) for v in (self.lo, self.hi))
-        if not ok or self.lo < 0:
+        if not (_real(self.lo) and math.isfinite(self.lo) and self.lo >= 0):
             raise ParameterError(f"Uniform lo: must be a finite number >= 0, got {self.lo!r}")
-        if not self.hi > self.lo:
-            raise ParameterError(f"Uniform hi: must be > lo = {self.lo}, got {self.hi!r}")
+        if not (_real(self.hi) and math.isfinite(self.hi) and self.hi > self.lo):
+            raise ParameterError(f"Uniform hi: must be a finite number > lo = {self.lo}, "
+                                 f"got {self.hi!r}")
+        object.__setattr__(self, "lo", float(self.lo))
+        object.__setattr__(self, "hi", float(self.hi))
 
     def _u(self, y: Any) -> np.ndarray:
         return np.clip((_arr(y) - self.lo) / (self.hi - self.lo), 0.0, 1.0)
