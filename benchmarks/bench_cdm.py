@@ -207,6 +207,37 @@ def plot(res: dict, path: Path) -> None:
     plt.close(fig)
 
 
+def tables_markdown(r: dict) -> str:
+    """The tables of docs/cdm.md, from a result dict (printed at the end of every run)."""
+    out = ["| N0 | events | sampler events/s (CPU) | sampler events/s (wall) | "
+           "simulate events/s (CPU) | simulate events/s (wall) |", "|---|---|---|---|---|---|"]
+    for t in r["throughput"]:
+        out.append(f"| {t['N0']:,} | {t['events']:,} | {t['sampler_events_per_cpu_s'] / 1e6:.1f} M"
+                   f" | {t['sampler_events_per_s'] / 1e6:.1f} M | "
+                   f"{t['simulate_events_per_cpu_s'] / 1e6:.1f} M | "
+                   f"{t['simulate_events_per_s'] / 1e6:.1f} M |")
+    e = r["engines"]
+    out += ["", f"Engines, paper preset, N0 = {e[0]['N0']:,}, eps_max = 0.1, exact mean size "
+            f"{e[0]['exact_mean_size']:.4f}:", "",
+            "| engine | time (s, wall) | events | mean size bias |", "|---|---|---|---|"]
+    for x in e:
+        lab = x["method"] if x["d_eps"] is None else f"stepped, d_eps = {x['d_eps']:g}"
+        out.append(f"| {lab} | {x['time_s']:.3f} | {x['events']:,} | {100 * x['bias']:+.2f} % "
+                   f"± {100 * x['bias_se']:.2f} % |")
+    out += ["", "| N0 | records engine (s) | stepped engine, d_eps 1e-5 (s) | ratio engines | "
+            "records full simulate (s) | ratio full |", "|---|---|---|---|---|---|"]
+    for x in r["ratio_1e-5"]:
+        out.append(f"| {x['N0']:,} | {x['records_engine_s']:.2e} | {x['stepped_engine_s']:.2f} | "
+                   f"{x['ratio_engine']:.0f} | {x['records_simulate_s']:.2e} | "
+                   f"{x['ratio_simulate']:.0f} |")
+    out += ["", "| preset | step | time (ms) | max rel error |", "|---|---|---|---|"]
+    for x in r["integrator"]:
+        lab = f"{x['grid_step']:.2g}" + (" (default)" if x["default"] else "")
+        out.append(f"| {x['preset']} | {lab} | {1e3 * x['time_s']:.1f} | "
+                   f"{x['max_rel_error']:.1e} |")
+    return "\n".join(out)
+
+
 def main(argv: list[str] | None = None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="small sizes, < 60 s")
@@ -233,6 +264,7 @@ def main(argv: list[str] | None = None) -> dict:
     DOCS.mkdir(exist_ok=True)
     write_json(res, DOCS / "bench_cdm.json")
     plot(res, DOCS / "bench_cdm.png")
+    print(tables_markdown(res))
     print(f"wrote {DOCS / 'bench_cdm.json'} and .png in {res['elapsed_s']:.1f} s")
     return res
 
