@@ -156,6 +156,9 @@ def test_amplitude_exponent_recovered(report):
     # energy = 1e6 A^2: exponent (delta + 1) / 2 for the same events
     e = report["json"]["energy"]["fit"]
     assert abs(e["alpha"] - (ALPHA + 1) / 2) < 4 * e["sigma"] + 0.02
+    # ... which is the energy's reference: (1.15 + 1) / 2 = 1.075 +- 0.025
+    eref = report["json"]["energy"]["reference"]
+    assert eref["delta"] == pytest.approx(1.075) and eref["err"] == pytest.approx(0.025)
 
 
 def test_waveforms_read_back_and_picked(report):

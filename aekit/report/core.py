@@ -135,7 +135,8 @@ def _strain_words(info: dict[str, Any]) -> str:
     return "<p>" + " ".join(parts) + "</p>" if parts else ""
 
 
-def exponent_words(df: analysis.DistributionFit, quantity: str) -> str:
+def exponent_words(df: analysis.DistributionFit, quantity: str,
+                   ref_text: str = "the paper's δ") -> str:
     """One paragraph (HTML) on a fit: exponent, interval, range, reference, p-value, models."""
     if df.fit is None:
         return f"<p class=\"bad\">No power-law fit of the {esc(quantity)}: {esc(df.error)}</p>"
@@ -146,14 +147,15 @@ def exponent_words(df: analysis.DistributionFit, quantity: str) -> str:
     ref = d["reference"]
     unit = esc(df.unit)
     xmax = fd.get("xmax")
-    rng = f"[{fmt(f.xmin)}, {fmt(xmax) if xmax not in (None, 'inf') else '∞'}) {unit}"
+    rng = (f"[{fmt(f.xmin)}, {fmt(xmax)}] {unit}" if xmax not in (None, "inf")
+           else f"[{fmt(f.xmin)}, ∞) {unit}")
     cons = ref.get("consistent")
     cls, word = ("ok", "consistent") if cons else ("bad", "not consistent")
     parts = [
         f"<p class=\"headline\">Exponent of the {esc(quantity)}: <b>{f.alpha:.3f}</b> "
-        f"± {f.sigma:.3f} (interval [{f.ci_low:.3f}, {f.ci_high:.3f}], level "
-        f"{esc(fmt(level, 3))}), fitted on {rng} to {f.n_tail} of {f.n} values"
-        f"{' (discrete)' if fd.get('discrete') else ''}. Against the paper's δ = "
+        f"± {f.sigma:.3f} ({100 * float(level):.0f} % interval [{f.ci_low:.3f}, "
+        f"{f.ci_high:.3f}]), fitted on {rng} to {f.n_tail} of {f.n} values"
+        f"{' (discrete)' if fd.get('discrete') else ''}. Against {esc(ref_text)} = "
         f"{fmt(ref['delta'])} ± {fmt(ref['err'])}: z = {float(ref['z']):+.2f}, "
         f"<span class=\"{cls}\">{word}</span>.</p>"
     ]
@@ -222,6 +224,7 @@ def build_report(
     notes = list(run.notes)
     sections: list[Section] = []
     fopts = {"xmin": "auto", "xmax": "auto", **(fit_options or {})}
+    ref, ref_err = analysis.REFERENCE, analysis.REFERENCE_ERR
     main_opts = {**fopts, "bootstrap": bootstrap, "seed": seed}
     report: dict[str, Any] = {
         "aekit_version": _version(),
@@ -289,8 +292,12 @@ def build_report(
     src, src_name = (events, "events") if not events.empty else (run.hits, "hits")
     amp = analysis.fit_column(src, "amplitude_v", name="amplitude", table=src_name, unit="V",
                               **main_opts)
+    # δ is the paper's amplitude exponent; with E ∝ A² the same law has energy exponent
+    # (δ + 1) / 2, which is the right reference for the energy fit
+    e_ref = (ref + 1) / 2
     energy = analysis.fit_column(src, "energy_eu", name="energy", table=src_name, unit="eu",
-                                 **main_opts)
+                                 **{**main_opts, "reference": e_ref,
+                                    "reference_err": ref_err / 2})
     # secondary fits (all hits, the truth) on the range chosen for the events' amplitudes:
     # the same range compares like with like, and a fixed range is fast on many hits
     same_range = ({"xmin": float(amp.fit.xmin),
@@ -301,6 +308,8 @@ def build_report(
     if src_name == "events" and not run.hits.empty:
         hit_amp = analysis.fit_column(run.hits, "amplitude_v", name="hit_amplitude",
                                       table="hits", unit="V", compare=False, **same_range)
+    refs = {"amplitude": "the paper's δ",
+            "energy": "the energy exponent (δ + 1)/2 implied by the paper's δ for E ∝ A²"}
     for dfit, qty, label, db in ((amp, "peak amplitude", "amplitude", True),
                                  (energy, "energy", "energy", False)):
         report[label] = dfit.to_dict()
@@ -308,7 +317,7 @@ def build_report(
                                           db_axis=db)
         _fig(label, fig, stem, made)
         what = "largest channel per event" if src_name == "events" else "all hits"
-        body = [exponent_words(dfit, f"{qty} ({what})"),
+        body = [exponent_words(dfit, f"{qty} ({what})", refs[label]),
                 figure_html(label, made[label],
                             f"{qty.capitalize()} ({what}, {dfit.unit}): log-binned density and "
                             "complementary CDF; the fitted law is drawn on the fitted range "
@@ -353,7 +362,8 @@ def build_report(
     sections.append(Section("exponents", "Exponents against δ = 1.15", figure_html(
         "exponents", made["exponents"],
         "Fitted exponents with their intervals; the grey band is the paper's amplitude "
-        "exponent δ = 1.15 ± 0.05 (compressed glass beads, Hidalgo et al.).")))
+        "exponent δ = 1.15 ± 0.05 (compressed glass beads, Hidalgo et al.). Energies E ∝ A² "
+        "of a δ law have exponent (δ + 1)/2 = 1.075, the reference of the energy row.")))
 
     # waveforms
     from aekit.report.waveforms import example_waveforms

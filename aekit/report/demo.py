@@ -198,7 +198,9 @@ def run_demo(
     t0 = time.perf_counter()
     run = load_run(proc, truth=rec / "truth.parquet", load=load_path)
     html = out / "report.html"
-    report = build_report(run, html, bootstrap=bootstrap, seed=seed)
+    report = build_report(run, html, bootstrap=bootstrap, seed=seed,
+                          title=f"aekit demo — cdm '{DEMO_DEFAULTS['preset']}' preset, "
+                          f"N0 = {params.N0}, seed {seed}")
     step("fit+report", t0, f"report -> {html}")
     say("[5/5] done")
     timings["total"] = time.perf_counter() - t_all
