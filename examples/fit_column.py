@@ -33,10 +33,7 @@ def main() -> None:
                               bootstrap=args.bootstrap, seed=0)
     if res.fit is None:
         raise SystemExit(f"no fit: {res.error}")
-    print(res.fit.summary() if hasattr(res.fit, "summary") else res.fit.to_dict())
-    ref = analysis.reference_check(res.fit)
-    print(f"against delta = {ref['delta']} +- {ref['err']}: z = {ref['z']:+.2f}, "
-          f"{'consistent' if ref['consistent'] else 'not consistent'}")
+    print(res.fit.summary())  # includes the comparison with delta = 1.15 +- 0.05
     if res.comparison is not None:
         print(f"model comparison: {res.comparison.preferred} — {res.comparison.reason}")
     if args.png:
