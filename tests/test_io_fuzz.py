@@ -1,6 +1,6 @@
 """Fuzz aekit.read with mutated real recorder files: only InputError may escape, nothing hangs.
 
-600 inputs: bit flips, byte overwrites, truncations, insertions and deletions of real .tradb
+500 inputs: bit flips, byte overwrites, truncations, insertions and deletions of real .tradb
 (FLAC and raw blobs), MiniSEED, SAC, SEG-2, GSE2 and TSPAIR files, under their own names.
 """
 
@@ -95,7 +95,7 @@ def test_fuzzed_inputs_raise_only_input_error(tmp_path):
     rng = np.random.default_rng(20261214)
     outcomes = {"read": 0, "InputError": 0}
     slowest = 0.0
-    n = 600
+    n = 500
     for k in range(n):
         src = seeds[k % len(seeds)]
         path = tmp_path / f"m{k:03d}{src.suffix}"

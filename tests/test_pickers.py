@@ -239,3 +239,26 @@ def test_synthetic_burst_properties():
     assert abs(sigma / 0.1 - 1) < 3.5 / np.sqrt(2 * 2900)  # 3.5 sigma of the rms estimate
     with pytest.raises(ParameterError):
         synthetic_burst(1, FS, 0.0, 20.0, rng)
+
+
+def test_two_step_picks_the_first_arrival_not_the_loudest():
+    """A weak first wave (26 dB over the noise) 300 samples before one 26 dB louder."""
+    rng = np.random.default_rng(14)
+    m = 100
+    weak = synthetic_burst(N, FS, np.full(m, 1500.4), None, rng, amplitude=0.05)
+    strong = synthetic_burst(N, FS, np.full(m, 1800.0), None, rng, amplitude=1.0)
+    x = weak + strong + 0.0025 * rng.standard_normal((m, N))
+    on = pick(x, FS).onset
+    assert np.mean(np.abs(on - 1500.4) < 3) >= 0.95
+
+
+def test_real_pencil_lead_breaks_picked_before_the_hardware_trigger():
+    """Vallen steel-plate records: the recorder triggered at sample 500 (100 uV threshold); the
+    first arrival starts a few samples earlier. Record 3 has a weak first wave (~0.4 mV) before a
+    ~20 mV one 300 samples later: the first arrival must be picked."""
+    from pathlib import Path
+
+    st = aekit.read(Path(__file__).parent / "data" / "vallen" / "sample.tradb")
+    for tr in st:
+        p = pick(tr.data, tr.stats.sampling_rate)
+        assert 470 < p.onset <= 501 and p.quality > 0.5, (tr.stats.aekit.record, p)

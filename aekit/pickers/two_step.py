@@ -4,7 +4,9 @@
    white noise outside the AE band (about 11 dB at fs = 10 MHz) without putting anything ahead
    of the onset (a zero-phase filter would ring before it and pull picks early).
 2. Fast detector: energy ratio of the filtered record on blocks of samples (one pass over the
-   data, then a ratio on the short block sequence); its peak locates the burst to a block.
+   data, then a ratio on the short block sequence). The first block where the ratio reaches
+   sqrt(min_ratio x record peak), then its maximum within L, locates the first arrival to a
+   block (not the loudest arrival: a weak first wave may precede a strong one).
    (A cheaper boxcar-and-difference band-pass for this step was tried and rejected: it gains
    only ~8 dB against 11 dB and raised the false-pick rate on noise from 0.2 % to 17 %.)
 3. Windowed AIC (Maeda, cumulative sums) on the filtered samples around the detection, with a
@@ -64,7 +66,8 @@ def _window_aic(
 
 
 def _stages(
-    x: np.ndarray, fs: float, lo: float, hi: float, order: int, L: int, block: int
+    x: np.ndarray, fs: float, lo: float, hi: float, order: int, L: int, block: int,
+    min_ratio: float = 4.0,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Steps 1-3: uncorrected onset, detector peak ratio, band SNR (dB), edge flag, bad rows."""
     from scipy import signal
@@ -86,7 +89,13 @@ def _stages(
     before = cb[:, kb] - cb[:, kb - Lb]
     floor = 1e-12 * cb[:, -1:] / nb + 1e-300
     ratio = after / (before + floor)
-    jb = np.argmax(ratio, axis=1)
+    # first arrival, not the loudest one: the first block where the ratio reaches the geometric
+    # middle (in dB) between min_ratio and the record's peak, then the peak within L after it
+    # (a weak first wave followed by a strong one, as in pencil-lead breaks on plates)
+    level = np.sqrt(np.maximum(ratio.max(axis=1), 1.0) * min_ratio)[:, None]
+    jfirst = np.argmax(ratio >= level, axis=1)
+    jb = jfirst + np.argmax(windows(ratio, jfirst, Lb + 1), axis=1)
+    jb = np.minimum(jb, ratio.shape[1] - 1)
     rows = np.arange(m)
     peak = ratio[rows, jb]
     coarse = kb[jb] * block
@@ -210,7 +219,7 @@ def two_step_pick(
         raise ParameterError(
             f"window_s: {L} samples needs records of >= {3 * L + 2 * block} samples, got {n}"
         )
-    onset, peak, snr, edge, bad_x = _stages(x, fs, lo, hi, int(order), L, block)
+    onset, peak, snr, edge, bad_x = _stages(x, fs, lo, hi, int(order), L, block, min_ratio)
     if correction != "none":
         shape = {"f0": 150e3, "tau": 100e-6, "rise": 0.0, **(burst or {})}
         unknown = set(shape) - {"f0", "tau", "rise"}
