@@ -194,6 +194,13 @@ def activity(
     if events is None:
         from aekit.events import build_events
 
+        need = [c for c in ("channel", "onset_ns", "amplitude_v") if c not in hits.columns]
+        if need and len(hits):
+            raise InputError(
+                f"hits: missing column(s) {', '.join(need)} to build the events "
+                "(or pass events=)"
+            )
+
         events = build_events(hits) if len(hits) else pd.DataFrame({"onset_s": []})
     if "onset_s" not in events.columns:
         raise InputError("events: missing column onset_s")

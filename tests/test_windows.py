@@ -102,3 +102,9 @@ def test_load_curve_errors_name_file_and_column(tmp_path: Path) -> None:
         read_load_curve(back)
     with pytest.raises(InputError, match="energy_eu"):
         activity(pd.DataFrame({"onset_s": [1.0]}))
+    with pytest.raises(InputError, match="to build the events"):
+        activity(pd.DataFrame({"onset_s": [1.0], "energy_eu": [2.0]}))
+    given = activity(
+        pd.DataFrame({"onset_s": [1.0], "energy_eu": [2.0]}), pd.DataFrame({"onset_s": [1.0]})
+    )
+    assert given["n_events"].tolist() == [1]
