@@ -156,9 +156,15 @@ class _Renderer:
         Returns (counts int16 (n, n_samples), clipped bool (n,), other bursts per record).
         """
         n_rec, ns = start.size, self.n
-        out = np.zeros((n_rec, ns), dtype=np.float32)
         own = own_event >= 0
-        if own.any():
+        if own.all():  # triggered records: fill in place, no copy
+            e, c = own_event, ch_idx
+            out = burst_matrix((self.i0[e, c] - start).astype(float) + self.frac[e, c], ns,
+                               self.shape)
+            out *= (self.amp[e, c] / self.lsb).astype(np.float32)[:, None]
+        else:
+            out = np.zeros((n_rec, ns), dtype=np.float32)
+        if own.any() and not own.all():
             e, c = own_event[own], ch_idx[own]
             off = (self.i0[e, c] - start[own]).astype(float) + self.frac[e, c]
             out[own] = burst_matrix(off, ns, self.shape) * (self.amp[e, c] / self.lsb)[:, None]
