@@ -256,3 +256,19 @@ def test_cli_report(tmp_path, capsys):
     assert len(err.strip().splitlines()) == 1 and str(tmp_path / "x") in err
     assert main(["report", str(out), "-o", str(html), "--waveforms", "-1"]) == 2
     assert "--waveforms" in capsys.readouterr().err
+
+
+def test_log_binned_density_discrete_is_probability_per_integer():
+    """D(s) = 1/(s H_K) on 1..K: the binned mass per integer follows it, s = 1 included."""
+    K, n = 100, 200_000
+    s = np.arange(1, K + 1)
+    p = (1.0 / s) / np.sum(1.0 / s)
+    x = np.random.default_rng(5).choice(s, size=n, p=p).astype(float)
+    c, d, cnt = figures.log_binned_density(x, discrete=True)
+    assert cnt.sum() == n
+    assert c[0] == 1.0 and d[0] == pytest.approx(p[0], rel=0.02)
+    u, ge = figures.empirical_ccdf(x)
+    assert ge[0] == 1.0 and u[0] == 1.0
+    assert ge[-1] == pytest.approx(np.mean(x == K))
+    # CCDF at s = 10 is the tail mass of the law
+    assert ge[u == 10][0] == pytest.approx(p[9:].sum(), abs=4 * np.sqrt(p[9:].sum() / n))

@@ -22,6 +22,7 @@ from aekit.tables import atomic_path
 __all__ = [
     "activity_figure",
     "distribution_figure",
+    "empirical_ccdf",
     "exponent_figure",
     "log_binned_density",
     "save_png",
@@ -148,27 +149,47 @@ def strain_figure(
 
 
 def log_binned_density(
-    x: np.ndarray, *, per_decade: int = 8
+    x: np.ndarray, *, per_decade: int = 8, discrete: bool = False
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Log-binned probability density of positive values.
+
+    Continuous data: geometric bins, density per data unit. Discrete data: bins with integer
+    edges [k_i, k_{i+1}), density = probability per integer (counts / (n (k_{i+1} - k_i))),
+    so that it compares with a probability mass function; a bin narrower than one integer
+    would otherwise inflate the density of the smallest values.
 
     Returns
     -------
     centers, density, counts : ndarray
-        Geometric bin centres, density (1/unit, normalised over all ``x``) and counts, for
-        the non-empty bins only.
+        Bin centres (geometric), density (normalised over all ``x``) and counts, for the
+        non-empty bins only.
     """
     x = np.asarray(x, dtype=float)
     lo, hi = float(x.min()), float(x.max())
     if hi <= lo:
         hi = lo * 1.001 + 1e-300
     nb = max(3, int(np.ceil(np.log10(hi / lo) * per_decade)))
-    edges = np.geomspace(lo, hi * (1 + 1e-12), nb + 1)
-    counts, _ = np.histogram(x, bins=edges)
-    dens = counts / (x.size * np.diff(edges))
-    centers = np.sqrt(edges[:-1] * edges[1:])
+    if discrete:
+        edges = np.unique(np.floor(np.geomspace(lo, hi + 1.0, nb + 1)))
+        edges[-1] = max(edges[-1], np.floor(hi) + 1.0)
+        counts, _ = np.histogram(x, bins=edges)
+        width = np.diff(edges)  # integers per bin
+        centers = np.sqrt(edges[:-1] * (edges[1:] - 1.0))
+    else:
+        edges = np.geomspace(lo, hi * (1 + 1e-12), nb + 1)
+        counts, _ = np.histogram(x, bins=edges)
+        width = np.diff(edges)
+        centers = np.sqrt(edges[:-1] * edges[1:])
+    dens = counts / (x.size * width)
     keep = counts > 0
     return centers[keep], dens[keep], counts[keep]
+
+
+def empirical_ccdf(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Distinct values u and P(X >= u) (ties handled: exact for discrete data)."""
+    u, c = np.unique(np.asarray(x, dtype=float), return_counts=True)
+    ge = (x.size - np.r_[0, np.cumsum(c)[:-1]]) / x.size
+    return u, ge
 
 
 def _fit_range(fit: Any, x: np.ndarray) -> tuple[float, float]:
@@ -207,10 +228,9 @@ def distribution_figure(
         _no_data(ax_c, "")
         return fig
     n = x.size
-    c, dens, _ = log_binned_density(x)
+    c, dens, _ = log_binned_density(x, discrete=discrete)
     ax_d.loglog(c, dens, "o", color=_C_DATA, ms=5, label=f"data, log bins (n = {n})")
-    xs = np.sort(x)
-    ccdf = 1.0 - np.arange(n) / n  # P(X >= x_i)
+    xs, ccdf = empirical_ccdf(x)
     ax_c.loglog(xs, ccdf, drawstyle="steps-post", color=_C_DATA, lw=1.5, label="data")
     if fit is not None:
         xmin, xmax = _fit_range(fit, x)
@@ -235,7 +255,8 @@ def distribution_figure(
             if np.isfinite(xmax):
                 ax.axvline(xmax, color=_C_FIT, lw=0.8, ls=":")
     ax_d.set_xlabel(f"{quantity} ({unit})")
-    ax_d.set_ylabel(f"probability density (1/{unit})")
+    ax_d.set_ylabel("probability per integer" if discrete
+                    else f"probability density (1/{unit})")
     ax_d.set_title(f"{quantity}: log-binned density")
     ax_c.set_xlabel(f"{quantity} ({unit})")
     ax_c.set_ylabel(f"P({quantity} ≥ x)")
