@@ -52,24 +52,45 @@ def bad_rows(x: np.ndarray) -> np.ndarray:
     return ~finite | flat
 
 
-def aic_curve(x: np.ndarray) -> np.ndarray:
-    """Maeda's AIC for every split, from cumulative sums: O(n) per record.
+def aic_parts(x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Maeda's AIC for every split from cumulative sums (O(n)), with the two segment variances.
 
     ``AIC[:, j]`` is for the split k = j + 1: ``k log var(x[:k]) + (n - k - 1) log var(x[k:])``
     (k = 1 .. n - 1), so the onset (first sample of the second segment) is ``argmin + 1``.
     Means are removed first so that the one-pass variances do not cancel catastrophically.
+    Returns (AIC, var before, var after), each (records, n - 1); in-place arithmetic keeps the
+    number of temporaries small (this is the inner loop of the AIC and two-step pickers).
     """
     n = x.shape[1]
-    x = x - x.mean(axis=1, keepdims=True)
-    c1 = np.cumsum(x, axis=1)
-    c2 = np.cumsum(x * x, axis=1)
+    xc = x - x.mean(axis=1, keepdims=True)
+    c1 = np.cumsum(xc, axis=1)
+    np.multiply(xc, xc, out=xc)
+    c2 = np.cumsum(xc, axis=1)
     k = np.arange(1, n, dtype=np.float64)
+    ik, ir = 1.0 / k, 1.0 / (n - k)
     s1, s2 = c1[:, :-1], c2[:, :-1]
-    r1, r2 = c1[:, -1:] - s1, c2[:, -1:] - s2
-    v1 = s2 / k - (s1 / k) ** 2
-    v2 = r2 / (n - k) - (r1 / (n - k)) ** 2
+    m1 = s1 * ik
+    v1 = s2 * ik
+    v1 -= m1 * m1
+    m2 = c1[:, -1:] - s1
+    m2 *= ir
+    v2 = c2[:, -1:] - s2
+    v2 *= ir
+    v2 -= m2 * m2
     floor = 1e-24 * (c2[:, -1:] / n) + TINY  # a segment of exact zeros must not give -inf
-    return k * np.log(np.maximum(v1, floor)) + (n - k - 1) * np.log(np.maximum(v2, floor))
+    np.maximum(v1, floor, out=v1)
+    np.maximum(v2, floor, out=v2)
+    curve = np.log(v1)
+    curve *= k
+    lv2 = np.log(v2)
+    lv2 *= n - k - 1
+    curve += lv2
+    return curve, v1, v2
+
+
+def aic_curve(x: np.ndarray) -> np.ndarray:
+    """Maeda's AIC for every split (see :func:`aic_parts`); onset = argmin + 1."""
+    return aic_parts(x)[0]
 
 
 def parabolic(curve: np.ndarray, j: np.ndarray) -> np.ndarray:

@@ -5,24 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from aekit.errors import ParameterError
-from aekit.pickers._common import aic_curve, bad_rows, log_quality, parabolic
-
-
-def aic_gain(curve: np.ndarray, j: np.ndarray, n: int, x: np.ndarray) -> np.ndarray:
-    """AIC of 'no change' minus the AIC at the pick: twice a log-likelihood-ratio, >= 0."""
-    xc = x - x.mean(axis=1, keepdims=True)
-    v = np.maximum(np.mean(xc * xc, axis=1), 1e-300)
-    return (n - 1) * np.log(v) - curve[np.arange(curve.shape[0]), j]
-
-
-def louder_after(x: np.ndarray, k: np.ndarray) -> np.ndarray:
-    """True where the mean power of x[k:] exceeds that of x[:k] (an onset, not a burst's end)."""
-    xc = x - x.mean(axis=1, keepdims=True)
-    c2 = np.cumsum(xc * xc, axis=1)
-    n = x.shape[1]
-    before = c2[np.arange(x.shape[0]), k - 1] / k
-    after = (c2[:, -1] - c2[np.arange(x.shape[0]), k - 1]) / (n - k)
-    return after > before
+from aekit.pickers._common import aic_parts, bad_rows, log_quality, parabolic
 
 
 def aic_pick(
@@ -53,15 +36,18 @@ def aic_pick(
     if not 1 <= e < n // 2 - 1:
         raise ParameterError(f"edge: expected 1 .. {n // 2 - 2} samples, got {edge!r}")
     g0 = 2.0 * np.log(n) + 4.0 if min_gain is None else float(min_gain)
-    curve = aic_curve(x)
-    search = curve.copy()
-    search[:, : e - 1] = np.inf
-    search[:, n - 1 - e :] = np.inf
-    j = np.argmin(search, axis=1)
+    curve, v1, v2 = aic_parts(x)
+    search = curve[:, e - 1 : n - 1 - e]
+    j = np.argmin(search, axis=1) + (e - 1)
+    rows = np.arange(x.shape[0])
     onset = j + 1 + parabolic(curve, j)
-    gain = aic_gain(curve, j, n, x)
+    # gain: AIC of 'no change' minus the minimum (twice a log-likelihood ratio, >= 0)
+    var_all = np.var(x, axis=1)
+    gain = (n - 1) * np.log(np.maximum(var_all, 1e-300)) - curve[rows, j]
     at_edge = (j <= e - 1) | (j >= n - 2 - e)
-    bad = at_edge | ~(gain >= g0) | ~louder_after(x, j + 1) | bad_rows(x)
+    # the segment after the split must be the louder one: an onset, not the end of a burst
+    # that began before the record
+    bad = at_edge | ~(gain >= g0) | ~(v2[rows, j] > v1[rows, j]) | bad_rows(x)
     onset[bad] = np.nan
     quality = np.where(bad, 0.0, log_quality(gain / g0, 1.0, 100.0))
     return onset, quality
