@@ -100,19 +100,36 @@ def _threshold(
     elif np.isfinite(meta["threshold_v"]) and meta["threshold_v"] > 0:
         thr = meta["threshold_v"]
     else:
-        # robust noise sigma: the pretrigger when there is one, else the whole trace through
-        # the median absolute deviation (bursts are sparse, so they barely move the median)
-        noise = x[:pretrigger] if pretrigger >= 16 else x
-        if len(noise) == 0:
-            raise InputError(f"{meta['file'] or 'trace'}: channel {meta['channel']} is empty")
-        sigma = 1.4826 * float(np.median(np.abs(noise - np.median(noise))))
-        thr = threshold_sigma * sigma
+        thr = threshold_sigma * _noise_sigma(x, pretrigger, meta["layout"] == "triggered")
     if not (np.isfinite(thr) and thr > 0):
         raise InputError(
             f"{meta['file'] or 'trace'}: channel {meta['channel']}: no usable threshold "
             f"(got {thr!r} V; pass threshold_v or threshold_db)"
         )
     return thr
+
+
+def _mad_sigma(x: np.ndarray, axis: int | None = None) -> np.ndarray:
+    """Gaussian-consistent robust sigma: 1.4826 x median absolute deviation."""
+    med = np.median(x, axis=axis, keepdims=True)
+    return 1.4826 * np.median(np.abs(x - med), axis=axis)
+
+
+def _noise_sigma(x: np.ndarray, pretrigger: int, triggered: bool) -> float:
+    """Robust noise sigma (V) of a trace for the automatic threshold.
+
+    The pretrigger when it is known; else, for a continuous trace, the whole trace (bursts are
+    sparse and barely move the median); for a record without a known pretrigger the burst
+    fills most samples, so the quietest 256-sample block is used (for pure noise that minimum
+    is ~15 % below sigma: the threshold errs low, where a triggered record tolerates it).
+    """
+    if pretrigger >= 16:
+        return float(_mad_sigma(x[:pretrigger]))
+    if not triggered or len(x) < 1024:
+        return float(_mad_sigma(x))
+    bs = 256
+    nb = len(x) // bs
+    return float(np.min(_mad_sigma(x[: nb * bs].reshape(nb, bs), axis=1)))
 
 
 # ----------------------------------------------------------------------------- picking
@@ -397,6 +414,14 @@ def detect_hits(
         if len(x) == 0:
             continue
         thr = _threshold(meta, x, threshold_v, threshold_db, threshold_sigma, meta["pretrigger"])
+        full = clip_v if clip_v is not None else meta["clip_v"]
+        arg = "threshold_v" if threshold_v is not None else "threshold_db"
+        if full is not None and thr >= full and (threshold_v, threshold_db) != (None, None):
+            # no sample can reach it: refuse instead of returning a silent empty table
+            raise ParameterError(
+                f"{arg}: {thr:.4g} V is at or above the full scale {full:.4g} V of "
+                f"{meta['file'] or tr.id} channel {meta['channel']}"
+            )
         if meta["layout"] == "triggered":
             triggered.setdefault(fs, []).append((x, meta, thr))
             continue

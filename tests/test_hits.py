@@ -213,3 +213,17 @@ def test_empty_stream_and_bad_parameters() -> None:
         detect_hits(st, hdt_s=0)
     with pytest.raises(ParameterError, match="threshold_v"):
         detect_hits(st, threshold_v=-1.0)
+
+
+def test_automatic_threshold_of_a_record_without_pretrigger() -> None:
+    rng = np.random.default_rng(11)
+    sigma = 2e-5
+    x = rng.normal(0, sigma, 8192)
+    t = np.arange(8192 - 600)
+    x[600:] += 5e-3 * np.exp(-t / 3000) * np.sin(2 * np.pi * t / 9)  # burst fills most samples
+    tr = trace(x, FS, 0, layout="triggered", record=3)  # no pretrigger, no threshold known
+    hits = detect_hits(obspy.Stream([tr]), picker="exceedance")
+    # 6 sigma from the quietest block (biased ~15 % low: the minimum of 32 estimates with
+    # ~7 % scatter each; measured 0.85 on pure noise); the whole-record MAD is 50x larger here
+    assert 0.7 * 6 * sigma < hits["threshold_v"].iloc[0] < 1.05 * 6 * sigma
+    assert hits["onset_sample"].iloc[0] == pytest.approx(600, abs=3)
