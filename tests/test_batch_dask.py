@@ -155,4 +155,4 @@ def test_input_that_kills_its_worker_is_listed_and_the_rest_completes(
     assert row["file"].endswith("rec_00004.mseed")
     assert row["error_type"] == "KilledWorker" and row["attempts"] == 2
     assert len(list((tmp_path / "parts").glob("*.parquet"))) == N_FILES - 1
-    _wait_workers(cluster)
+    # (last test of the module: no wait for the nanny to bring the crashed worker back)
