@@ -23,8 +23,6 @@ DEFAULT_MAX_BYTES = 2 * 1024**3  # 2 GiB: generous for tests and demos, far from
 TRADB_RECORD_OVERHEAD = 120
 # MiniSEED: 64-byte header per 4096-byte record of float32 samples
 MSEED_RECORD_OVERHEAD = 64
-# per-record working memory: float32 signal plus float32 noise, records made in chunks
-BYTES_PER_SAMPLE_WORK = 8
 
 
 def human_bytes(n: float) -> str:

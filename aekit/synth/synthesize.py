@@ -122,8 +122,8 @@ def _triggers(i0, frac, amp, lsb, sigma, thr_counts, thr_v, shape, entropy):
     cand_e, cand_c = np.nonzero(amp >= thr_v - 6 * sigma)
     n_ch = amp.shape[1]
     parts = []
-    for b in range(0, cand_e.size, 20000):  # bounded memory for large catalogs
-        e, c = cand_e[b:b + 20000], cand_c[b:b + 20000]
+    for b in range(0, cand_e.size, 5000):  # bounded memory (< 45 MB of window noise)
+        e, c = cand_e[b:b + 5000], cand_c[b:b + 5000]
         ev = np.unique(e)
         noise = event_window_noise(entropy, ev, n_ch, w)[np.searchsorted(ev, e), c]
         j = trigger_scan(frac[e, c], amp[e, c] / lsb, noise, sigma / lsb, thr_counts, shape)
