@@ -638,7 +638,7 @@ def _empty_events(with_ss: bool) -> pd.DataFrame:
         "onset_s": float,
         "n_channels": np.int64,
         "first_channel": np.int64,
-        "channels": object,
+        "channels": "str",
         "amplitude_v": float,
         "amplitude_db": float,
         "energy_eu": float,
@@ -647,5 +647,5 @@ def _empty_events(with_ss: bool) -> pd.DataFrame:
     }
     if with_ss:
         cols["signal_strength_vs"] = float
-    cols.update({"dt_ns": object, "duration_ns": np.int64, "close_reason": object})
+    cols.update({"dt_ns": "str", "duration_ns": np.int64, "close_reason": "str"})
     return pd.DataFrame({c: pd.Series(dtype=d) for c, d in cols.items()})

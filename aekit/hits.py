@@ -482,12 +482,12 @@ def _assemble(parts: list[pd.DataFrame], run_t0_ns: int) -> pd.DataFrame:
 
 def _empty() -> pd.DataFrame:
     dtypes = {
-        "file": object,
+        "file": "str",
         "channel": np.int64,
         "record": np.int64,
         "onset_ns": np.int64,
         "counts": np.int64,
-        "picker": object,
+        "picker": "str",
         "clipped": bool,
     }
     return pd.DataFrame({c: pd.Series(dtype=dtypes.get(c, np.float64)) for c in HIT_COLUMNS})
