@@ -285,7 +285,7 @@ def _problem(tr: Trace) -> str | None:
     if tr.stats.npts == 0:
         return "zero-length trace"
     data = tr.data
-    if data.dtype.kind == "f":
+    if data.dtype.kind in "fc":
         bad = ~np.isfinite(data)
         if bad.any():
             return (f"{int(bad.sum())} NaN/inf samples of {data.size} "
@@ -421,10 +421,11 @@ def read(
                 st = read_tradb(path, layout=layout, **kw)
         if not len(st):
             raise InputError(f"{path}: file holds no trace")
+        if not headonly:  # before the float64 conversion: integer samples cannot be NaN
+            st = _check(st, path, errors, allow_mixed_rates)
         for tr in st:
             if tr.data.dtype != np.float64:
+                # float64 so that features cannot overflow integer arithmetic (x**2 of int32)
                 tr.data = tr.data.astype(np.float64)
-        if not headonly:
-            st = _check(st, path, errors, allow_mixed_rates)
         out.extend(st.traces)
     return out
