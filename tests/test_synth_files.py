@@ -195,6 +195,21 @@ def test_mseed_round_trips_at_1mhz_and_refuses_10mhz(tmp_path):
     for tr in st:
         np.testing.assert_allclose(tr.data, key[(tr.stats.aekit.channel, tr.stats.aekit.start_ns)],
                                    rtol=1e-6, atol=0)
+    # the writer's own read-back check (used when aekit.io.write is missing) gives the same file
+    import sys
+
+    saved = sys.modules.get("aekit.io.write")
+    sys.modules["aekit.io.write"] = None  # import fails -> fallback
+    try:
+        synthesize(cat, tmp_path / "m2", seed=5, fs=1e6, format="mseed", record_samples=1024,
+                   pretrigger_samples=256)
+    finally:
+        if saved is None:
+            del sys.modules["aekit.io.write"]
+        else:
+            sys.modules["aekit.io.write"] = saved
+    assert ((tmp_path / "m2" / "synth.mseed").read_bytes()
+            == (tmp_path / "m" / "synth.mseed").read_bytes())
     with pytest.raises(ParameterError, match="MiniSEED"):
         synthesize(cat, tmp_path / "bad", fs=10e6, format="mseed")
     assert not (tmp_path / "bad").exists()

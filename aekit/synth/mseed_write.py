@@ -3,8 +3,9 @@
 MiniSEED v2 stores record start times to 1 us: at 2, 5 or 10 MHz ObsPy reads a written
 trace back split into pieces (spec signals.md section 1). This writer therefore accepts only
 sampling rates that divide 1 MHz, so that every sample time is a whole number of
-microseconds, and it reads each file back and compares samples, sampling rate and start
-time (to the nanosecond) before renaming it into place.
+microseconds, and each file is read back and compared (samples, sampling rate, start time
+to the nanosecond) before it is renamed into place: by :func:`aekit.io.write.write` when it
+is installed, else here.
 
 Traces: network ``AE``, station ``SYN``, location empty, channel code = the channel number
 in three digits (``001``; aekit's reader takes the channel number from those digits);
@@ -90,15 +91,23 @@ class MseedWriter:
             tr.stats.sampling_rate = float(self.fs)
             tr.stats.starttime = UTCDateTime(ns=s * ns_per_sample)
             st.append(tr)
+        # libmseed returns the records of one trace id together when reading: write them in
+        # (id, start) order so that the read-back comes in the written order
+        st.traces.sort(key=lambda t: (t.id, t.stats.starttime.ns))
         try:
-            self.path.parent.mkdir(parents=True, exist_ok=True)
+            from aekit.io.write import write as checked_write
+        except ImportError:  # the reader's checked writer has not landed: check here
+            checked_write = None
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        if checked_write is not None:
+            checked_write(st, self.path, "MSEED", encoding="FLOAT32")
+            return self.path
+        try:
             st.write(str(self.tmp), format="MSEED", encoding="FLOAT32")
             back = read(str(self.tmp), format="MSEED")
         except OSError as exc:
             self.abort()
             raise OutputError(f"{self.path}: cannot write MiniSEED ({exc})") from exc
-        # libmseed groups records by trace id when reading: compare in (id, start) order
-        st.traces.sort(key=lambda t: (t.id, t.stats.starttime.ns))
         back.traces.sort(key=lambda t: (t.id, t.stats.starttime.ns))
         ok = len(back) == len(st) and all(
             a.stats.starttime.ns == b.stats.starttime.ns
