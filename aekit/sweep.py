@@ -337,6 +337,13 @@ def run_sweep(
     t_start = time.perf_counter()
     if not (isinstance(eps_max, (int, float)) and eps_max > 0 and math.isfinite(eps_max)):
         raise ParameterError(f"eps_max: must be a positive finite strain, got {eps_max!r}")
+    if isinstance(grid, Mapping) and not yes and int(replicates) >= 1:
+        # count before building: a 1e9-run grid must be refused at once, not after minutes
+        n = int(replicates) * math.prod(
+            len(v) for v in grid.values() if not isinstance(v, (str, bytes)))
+        if n > max_runs:
+            raise ParameterError(
+                f"sweep: {n} runs exceed {max_runs}; pass --yes (yes=True) to run them all")
     runs = sweep_runs(grid, replicates)
     if len(runs) > max_runs and not yes:
         raise ParameterError(

@@ -143,9 +143,9 @@ def hardening(params: Any, eps: Any) -> np.ndarray:
     """E[a^k] at local strain ``eps`` (fixed N0); H_K(P0) for tau = 1, product formula else."""
     x = _x(eps)
     if params.tau != 1.0:
-        return _hardening_general(params, x)
+        return _finite_K_checked(_hardening_general(params, x), params, "hardening")
     with np.errstate(over="ignore"):
-        return np.exp(log_hardening(params, x))
+        return _finite_K_checked(np.exp(log_hardening(params, x)), params, "hardening")
 
 
 def state_probabilities(params: Any, eps: Any, kmax: int | None = None) -> np.ndarray:
@@ -269,12 +269,28 @@ def sigma(params: Any, eps: Any, *, form: str = "full", grid_step: float | None 
     if form != "full" or params.beta == 0:
         with np.errstate(over="ignore"):
             if params.tau != 1.0:
-                return np.maximum(x, 0.0) ** params.alpha * _hardening_general(params, x)
-            return np.exp(log_sigma(params, x, form="fixed"))
+                out = np.maximum(x, 0.0) ** params.alpha * _hardening_general(params, x)
+            else:
+                out = np.exp(log_sigma(params, x, form="fixed"))
+        return _finite_K_checked(out, params, "sigma")
     if not params.finite_K and params.tau == 1.0 and params.am1 > 0:
         return _full_infinite_K(params, x, grid_step)
     return _convolve_creation(lambda e: sigma(params, e, form="fixed"), x, params,
                               grid_step=grid_step)
+
+
+def _finite_K_checked(out: np.ndarray, params: Any, what: str) -> np.ndarray:
+    """With finite K the law is bounded by a^K x^alpha: inf/NaN is float64 overflow, not physics.
+
+    Raised instead of returned so that inf does not propagate (the "full" form would turn it
+    into NaN); K = inf keeps its genuine +inf beyond eps_c.
+    """
+    if params.finite_K and not np.all(np.isfinite(out)):
+        raise NumericalError(
+            f"{what}: overflows float64 (a^K = exp({params.K * params.ln_a:.4g}) for K = "
+            f"{params.K}, a = {params.a}); use cdm.log_sigma / cdm.log_hardening"
+        )
+    return out
 
 
 def _scaled_exp1(z: np.ndarray) -> np.ndarray:

@@ -18,7 +18,9 @@ DATA = Path(__file__).parent / "data" / "vallen"
 FS = 1_000_000.0
 NPTS = 6000
 ONSET = 2500  # samples; the burst onset in every synthetic trace
-START = UTCDateTime(2026, 1, 1, 0, 0, 0)
+# one time base with the .tradb example (no absolute start: ns since 1970), so a batch mixing
+# formats spans seconds, not decades
+START = UTCDateTime(ns=1_000_000_000)
 #: format name -> extension of the valid file in the corpus
 EXTENSIONS = {
     "MSEED": ".mseed",

@@ -61,6 +61,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"aekit {args.command}: interrupted", file=sys.stderr)
         return 130
+    except MemoryError as exc:  # absurd sizes (--N0 1e11): a usage error, not a bug
+        if args.debug:
+            raise
+        print(f"aekit {args.command}: error: not enough memory ({exc}); reduce the problem size "
+              "(N0, K, number or length of inputs)", file=sys.stderr)
+        return EXIT_USAGE
     except Exception as exc:  # a bug: still one line unless --debug
         if args.debug:
             raise

@@ -79,6 +79,14 @@ def run(args) -> int:
         post=_hook(POST_ENV),
     )
     print(f"aekit process: {summary.line()} -> {args.output}")
+    types = set(summary.failures["error_type"])
+    if summary.n_files and summary.n_failed == summary.n_files and types == {"ParameterError"}:
+        # every input refused the same settings (unknown picker, threshold above full scale):
+        # a usage error, exit 2, not a batch with bad inputs
+        raise ParameterError(
+            f"{summary.failures['message'].iloc[0]} (all {summary.n_files} input(s) failed; "
+            f"see {summary.outputs['failures']})"
+        )
     if summary.n_failed:
         print(f"aekit process: {summary.n_failed} input(s) failed, see "
               f"{summary.outputs['failures']}", file=sys.stderr)

@@ -206,7 +206,9 @@ def read_tradb(
         tr.stats.aekit = AttribDict(
             {"file": str(path), "channel": int(chan),
              "record": int(trai) if trai is not None else -1, "layout": "triggered",
-             "pretrigger": pretrig, "threshold_v": thr_v, "start_ns": int(start_ns), "t0_ns": 0}
+             "pretrigger": pretrig, "threshold_v": thr_v, "start_ns": int(start_ns), "t0_ns": 0,
+             # int16 full scale in volts: exact saturation flag, thresholds above it refused
+             "clip_v": 32767 * float(tr_mv or 0.0) * 1e-3}
         )
         traces.append(tr)
     st = Stream(traces)
