@@ -24,12 +24,10 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy import integrate, optimize, special, stats
+from scipy import optimize, special, stats
 
 from aekit.errors import FitError
 from aekit.fit.result import PowerLawFit
-
-_DIRECT = 200_000  # integers summed directly in discrete normalisers (the rest by an integral)
 
 
 @dataclass(frozen=True)
@@ -65,23 +63,41 @@ def _logdiffexp(a: float, b: float) -> float:
     return a + math.log(-math.expm1(b - a)) if a > b else -math.inf
 
 
+_GL_X, _GL_W = np.polynomial.legendre.leggauss(16)
+
+
+def _log_integral_u(logg, u0: float, u1: float, panels: int = 64) -> float:
+    """ln int_{u0}^{u1} exp(logg(u)) du by composite 16-point Gauss-Legendre (vectorised).
+
+    The integrands here (in u = ln x) are smooth on the scale of a panel, which makes this
+    accurate to ~1e-12 at a fraction of the cost of adaptive quadrature inside an optimiser.
+    """
+    edges = np.linspace(u0, u1, panels + 1)
+    half = 0.5 * np.diff(edges)
+    mid = 0.5 * (edges[1:] + edges[:-1])
+    u = (mid[:, None] + half[:, None] * _GL_X[None, :]).ravel()
+    lg = logg(u)
+    m = float(np.max(lg))
+    if not math.isfinite(m):
+        return m
+    return m + math.log(float(np.sum(np.exp(lg - m) * np.repeat(half, _GL_X.size)
+                                    * np.tile(_GL_W, panels))))
+
+
 def _dsum_log(logf, a: float, b: float) -> float:
-    """ln sum_{k=a}^{b} exp(logf(k)): direct sum, then the midpoint integral for the far tail."""
-    top = min(b, a + _DIRECT - 1)
+    """ln sum_{k=a}^{b} exp(logf(k)): a direct sum of the first 2000 integers, then the
+    midpoint integral int_{A-1/2}^{b+1/2} (relative error ~ f''/(24 f) < 1e-8 there)."""
+    top = min(b, a + 1999)
     k = np.arange(a, top + 1, dtype=float)
     lf = logf(k)
     m = float(np.max(lf))
-    total = float(np.sum(np.exp(lf - m)))
-    if top < b:
-        u0, u1 = math.log(top + 0.5), math.log(b + 0.5) if math.isfinite(b) else math.inf
-
-        def integrand(u):
-            return math.exp(float(logf(np.array(math.exp(u)))) + u - m)
-
-        upper = u1 if math.isfinite(u1) else u0 + 60.0
-        tail, _ = integrate.quad(integrand, u0, upper, limit=200)
-        total += tail
-    return m + math.log(total)
+    head = m + math.log(float(np.sum(np.exp(lf - m))))
+    if top >= b:
+        return head
+    u0 = math.log(top + 0.5)
+    u1 = math.log(b + 0.5) if math.isfinite(b) else u0 + 50.0
+    tail = _log_integral_u(lambda u: logf(np.exp(u)) + u, u0, u1)
+    return float(np.logaddexp(head, tail))
 
 
 class _Model:
@@ -123,7 +139,7 @@ class _Model:
         best = None
         for s in self.starts():
             r = optimize.minimize(nll, s, method="Nelder-Mead",
-                                  options={"xatol": 1e-7, "fatol": 1e-9, "maxiter": 4000})
+                                  options={"xatol": 1e-6, "fatol": 1e-7, "maxiter": 2000})
             if best is None or r.fun < best.fun:
                 best = r
         return best.x, -best.fun
@@ -227,18 +243,10 @@ class _Cutoff(_Model):
             from aekit.fit._laws import cont_logq
 
             return math.log(self.a) + float(cont_logq(np.array(alpha - 1.0), np.array(L)))
-        # int over u = ln(x/a) of e^((1-alpha) u - lam e^u); the integrand dies beyond lam e^u ~ 50
-        upper = min(L, math.log(60.0 / lam) + 5.0) if lam > 0 else L
-        upper = max(upper, 1e-12)
-        peak_u = math.log(max((1 - alpha) / lam, 1e-300)) if alpha < 1 else 0.0
-        m = max((1 - alpha) * min(max(peak_u, 0.0), upper)
-                - lam * math.exp(min(max(peak_u, 0.0), upper)), -lam)
-
-        def integrand(u):
-            return math.exp((1 - alpha) * u - lam * math.exp(u) - m)
-
-        val, _ = integrate.quad(integrand, 0.0, upper, limit=200, epsrel=1e-11)
-        return math.log(self.a) + m + math.log(val)
+        # int over u = ln(x/a) of e^((1-alpha) u - lam e^u); negligible beyond lam e^u ~ 1000
+        upper = min(L, max(math.log(50.0 / lam), 0.0) + 3.0)
+        val = _log_integral_u(lambda u: (1.0 - alpha) * u - lam * np.exp(u), 0.0, upper)
+        return math.log(self.a) + val
 
     def fit(self):
         def nll(th):
@@ -253,7 +261,7 @@ class _Cutoff(_Model):
             if best is None or r.fun < best.fun:
                 best = r
         r = optimize.minimize(nll, best.x, method="Nelder-Mead",
-                              options={"xatol": 1e-9, "fatol": 1e-10, "maxiter": 4000})
+                              options={"xatol": 1e-8, "fatol": 1e-8, "maxiter": 2000})
         x = r.x if r.fun <= best.fun else best.x
         x = np.array([x[0], max(x[1], 0.0)])
         return x, -nll(x)
@@ -323,7 +331,9 @@ def compare_alternatives(x, fit: PowerLawFit, *, significance: float = 0.1) -> C
     for name, p in pts.items():
         d = l_pl - p
         if name == "power_law_cutoff":
-            stat = max(0.0, 2.0 * float(p.sum() - l_pl.sum()))
+            stat = 2.0 * float(p.sum() - l_pl.sum())
+            # below 1e-6 the gain is optimiser noise: lambda_hat is on the boundary, stat = 0
+            stat = stat if stat > 1e-6 else 0.0
             pv = 0.5 * float(stats.chi2.sf(stat, 1)) if stat > 0 else 1.0
             R = float(d.sum())
             tests.append({"alternative": name, "llr": R, "normalized_llr": None,
