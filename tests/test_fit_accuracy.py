@@ -54,7 +54,7 @@ def test_discrete_one_over_s_estimates_below_one_as_theory_says():
     Edgeworth skewness term that happens with probability 1/2 - skew/(6 sqrt(2 pi n))."""
     n = 200
     law = Law(True, 1.0, 100.0)
-    x, wbar, a = _replicates(law, 1.0, n, seed=5)
+    _, wbar, a = _replicates(law, 1.0, n, seed=5)
     k = np.arange(1, 101)
     p = (1 / k) / np.sum(1 / k)
     w = np.log(k)
@@ -104,7 +104,7 @@ def test_rmse_at_cramer_rao_bound_n100(discrete, xmax, alpha):
 
 
 def test_sigma_is_fisher_not_powerlaws_formula():
-    """At alpha = 1 (truncated) sigma = sqrt(12) / (ln(b/a) sqrt(n)), not (alpha - 1)/sqrt(n) ~ 0."""
+    """At alpha = 1 (truncated) sigma = sqrt(12) / (ln(b/a) sqrt(n)), not (alpha-1)/sqrt(n)."""
     law = Law(False, 1.0, 100.0)
     x = law.sample(1.0, 1000, np.random.default_rng(8))
     fit = fit_power_law(x, xmin=1.0, xmax=100.0)

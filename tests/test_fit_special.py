@@ -33,7 +33,8 @@ def test_untruncated_sum_matches_hurwitz_zeta(a, lo):
     # the first log-moment against a numerical derivative of zeta
     s = discrete_sums(np.array(a), np.array(lo), np.array(np.inf), np.array(lo), 1)
     h = 1e-5
-    dz = (special.zeta(a + h, lo) * lo ** (a + h) - special.zeta(a - h, lo) * lo ** (a - h)) / (2 * h)
+    zp = special.zeta(a + h, lo) * lo ** (a + h)
+    dz = (zp - special.zeta(a - h, lo) * lo ** (a - h)) / (2 * h)
     assert float(s[1]) == pytest.approx(-dz, rel=1e-6)
 
 
