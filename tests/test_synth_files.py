@@ -234,6 +234,10 @@ def test_refusals_write_nothing(tmp_path):
     bad.loc[3, "x_m"] = np.nan
     with pytest.raises(InputError, match="x_m"):
         synthesize(bad, tmp_path / "c")
+    many = pd.DataFrame({"event_id": np.arange(1_250_001), "time_s": 1.0, "amp_src": 1.0,
+                         "x_m": 0.0, "y_m": 0.0, "z_m": 0.0})
+    with pytest.raises(ParameterError, match="truth rows"):
+        synthesize(many, tmp_path / "c")
     with pytest.raises(ParameterError, match="events_per_file"):
         synthesize(cat, tmp_path / "c", mode="continuous", events_per_file=3)
     assert not (tmp_path / "c").exists()

@@ -64,6 +64,7 @@ TRUTH_COLUMNS = (
 _CATALOG_EXTRA = ("eps", "s", "line_id")
 CHUNK_SAMPLES = 1 << 23  # samples rendered at once (~32 MB of float32)
 MAX_RECORD_SAMPLES = 1 << 22
+MAX_TRUTH_ROWS = 10_000_000  # ~2 GB of truth table and working arrays
 TAIL_FRACTION_OF_SIGMA = 0.05  # bursts are followed until they fall below 0.05 noise rms
 
 
@@ -337,6 +338,11 @@ def synthesize(
     sens = sensor_table(sensors)
     out_dir = Path(out_dir)
     n_ev, n_ch = len(cat), len(sens)
+    if n_ev * n_ch > MAX_TRUTH_ROWS:  # refuse before allocating (events x channels) arrays
+        raise ParameterError(
+            f"catalog: {n_ev} events x {n_ch} channels = {n_ev * n_ch} truth rows exceeds "
+            f"{MAX_TRUTH_ROWS:.0e}; synthesize the catalog in parts (rows by time)"
+        )
     channels = sens["channel"].to_numpy(np.int64)
 
     # geometry and propagation, (events, channels)
