@@ -402,7 +402,6 @@ def synthesize(
     # ---- truth (event-major, channel-minor)
     ee, cc = np.meshgrid(np.arange(n_ev), np.arange(n_ch), indexing="ij")
     ee, cc = ee.ravel(), cc.ravel()
-    flat = ee * n_ch + cc
     t_record = np.full(n_ev * n_ch, -1, dtype=np.int64)
     t_start = np.full(n_ev * n_ch, -1, dtype=np.int64)
     t_trig = np.full(n_ev * n_ch, -1, dtype=np.int64)
@@ -451,7 +450,6 @@ def synthesize(
     for col in _CATALOG_EXTRA:
         if col in cat.columns:
             truth[col] = cat[col].to_numpy()[ee]
-    assert (flat == np.arange(flat.size)).all()
 
     settings = {
         "snr_db": snr_db, "fs": fs_int, "format": format, "mode": mode, "seed": seed,
