@@ -195,3 +195,34 @@ def test_several_files_keep_their_own_t0(tmp_path):
     st = aekit.read([a, b])
     t0 = sorted({tr.stats.aekit.t0_ns for tr in st})
     assert t0 == [T0_NS + 1000, T0_NS + 1000 + 30 * 10**9]
+
+
+def test_overlapping_continuous_traces_warn(tmp_path):
+    st = _stream(1, 1e6, n=2000)
+    late = st[0].copy()
+    late.stats.starttime += 0.001  # starts 1000 samples in: overlaps the first by 1000 us
+    st.append(late)
+    path = tmp_path / "ov.mseed"
+    st.write(str(path), format="MSEED")
+    with pytest.warns(ReadWarning, match="overlap by 1000 us"):
+        back = aekit.read(path)
+    assert len(back) == 2  # kept, not merged: the user decides
+
+
+def test_gse2_reader_runs_isolated(tmp_path, monkeypatch):
+    """A GSE2 decoder crash (simulated by killing the child) is an InputError, not a crash."""
+    import importlib
+    import os
+
+    rd = importlib.import_module("aekit.io.read")  # the module (aekit.io.read is the function)
+
+    tr = _stream(1, 100.0, n=500)[0]
+    path = tmp_path / "x.gse2"
+    tr.write(str(path), format="GSE2")
+
+    def boom(*args):
+        os._exit(-11)
+
+    monkeypatch.setattr(rd, "_child_read", boom)
+    with pytest.raises(InputError, match="decoder crashed"):
+        aekit.read(path)

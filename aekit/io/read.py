@@ -11,6 +11,7 @@ format, and unpickling an untrusted file executes code. PICKLE is never read.
 
 from __future__ import annotations
 
+import itertools
 import os
 import re
 import warnings
@@ -205,10 +206,19 @@ def _read_isolated(path: Path, name: str, kw: dict[str, Any]) -> Stream:
 
     from obspy import UTCDateTime
 
-    ctx = mp.get_context("fork")
-    recv, send = ctx.Pipe(duplex=False)
-    proc = ctx.Process(target=_child_read, args=(str(path), name, kw, send), daemon=True)
-    proc.start()
+    try:
+        ctx = mp.get_context("fork")
+        recv, send = ctx.Pipe(duplex=False)
+        proc = ctx.Process(target=_child_read, args=(str(path), name, kw, send), daemon=True)
+        proc.start()
+    except (ValueError, AssertionError, OSError):
+        # no fork here (another platform, or a daemonic worker such as dask's, which may not
+        # have children): read in-process, without the crash protection
+        import obspy
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            return obspy.read(str(path), format=name, **kw)
     send.close()
     try:
         if not recv.poll(ISOLATED_TIMEOUT_S):
@@ -321,6 +331,26 @@ def _warn_overlaps(traces: list[Trace]) -> None:
         ends[a.channel] = (max(end, prev[0]) if prev else end, tr)
 
 
+def _warn_overlaps(traces: list[Trace]) -> None:
+    """Warn when continuous traces of one channel overlap in time (gaps are normal: kept apart)."""
+    spans: dict[int, list[tuple[int, int]]] = {}
+    for tr in traces:
+        a = tr.stats.aekit
+        if a.layout != "continuous":
+            continue
+        end = a.start_ns + round(tr.stats.npts * 1e9 / tr.stats.sampling_rate)
+        spans.setdefault(a.channel, []).append((a.start_ns, end))
+    for ch, sp in spans.items():
+        sp.sort()
+        for (_, e0), (s1, _) in itertools.pairwise(sp):
+            if s1 < e0:
+                warnings.warn(
+                    f"{traces[0].stats.aekit.file}: channel {ch}: traces overlap by "
+                    f"{(e0 - s1) / 1e3:g} us at {s1} ns (duplicated data?)", ReadWarning,
+                    stacklevel=4)
+                break
+
+
 def _check(st: Stream, path: Path, errors: str, allow_mixed_rates: bool) -> Stream:
     keep: list[Trace] = []
     for tr in st:
@@ -333,6 +363,7 @@ def _check(st: Stream, path: Path, errors: str, allow_mixed_rates: bool) -> Stre
             warnings.warn(f"{_where(tr)}: {msg}; trace dropped", ReadWarning, stacklevel=3)
     if not keep:
         raise InputError(f"{path}: no usable trace")
+    _warn_overlaps(keep)
     _warn_overlaps(keep)
     rates = sorted({tr.stats.sampling_rate for tr in keep})
     if len(rates) > 1 and not allow_mixed_rates:
