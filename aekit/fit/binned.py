@@ -105,24 +105,28 @@ def b_value(
     n = int(lo_edge.size)
     if n < 2:
         raise FitError(f"db: {n} amplitude(s) above threshold_db={threshold_db:g}; need >= 2")
-    u = lo_edge - threshold_db
-    w = hi_edge - lo_edge
+    # the likelihood depends on the data only through the counts per cell
+    # (each cell is identified by its upper edge; only one can straddle the threshold)
+    top, cnt = np.unique(hi_edge, return_counts=True)
+    low = np.maximum(top - bin_width, threshold_db)
+    u = low - threshold_db
+    w = top - low
     if np.all(u == 0):
         raise FitError("db: all amplitudes are in the first bin above the threshold; "
                        "b cannot be estimated")
 
     def loglik(lam: float) -> float:
-        return float(np.sum(-lam * u + np.log(-np.expm1(-lam * w))))
+        return float(np.sum(cnt * (-lam * u + np.log(-np.expm1(-lam * w)))))
 
     def score(lam: float) -> float:
-        return float(np.sum(-u + w / np.expm1(lam * w)))
+        return float(np.sum(cnt * (-u + w / np.expm1(lam * w))))
 
     hi = 1.0
     while score(hi) > 0:
         hi *= 2.0
     lam = optimize.brentq(score, 1e-12, hi, xtol=1e-14, rtol=1e-14)
     ew = np.exp(lam * w)
-    info = float(np.sum(w**2 * ew / (ew - 1.0) ** 2))
+    info = float(np.sum(cnt * w**2 * ew / (ew - 1.0) ** 2))
     sig_lam = 1.0 / math.sqrt(info)
     q = 0.5 * stats.chi2.ppf(ci_level, 1)
     l_hat = loglik(lam)
