@@ -10,6 +10,8 @@
   makes the engine's own per-task overhead measurable.
 - :func:`slow_threshold_hits`: the same, slowed down by ``AEKIT_TEST_TASK_DELAY`` seconds per
   file (default 0.2), so a test can kill a worker or the driver in the middle of a batch.
+- :func:`simple_post`, :func:`noop_task`, :func:`stand_in_simulate`: stand-in events/activity,
+  a task that does nothing (per-task overhead), and a stand-in ``cdm.simulate`` for sweeps.
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ __all__ = [
     "noop_task",
     "simple_post",
     "slow_threshold_hits",
+    "stand_in_simulate",
     "threshold_hits",
     "write_mseed_files",
 ]
@@ -235,3 +238,24 @@ def noop_task(path: str, settings: Mapping[str, Any]) -> tuple[pd.DataFrame, int
                          "onset_s": pd.Series(dtype="float64"),
                          "energy_eu": pd.Series(dtype="float64")})
     return hits, 0
+
+
+def stand_in_simulate(params: Any, eps_max: float, *, seed: Any = None,
+                      method: str | None = None) -> pd.DataFrame:
+    """Stand-in for ``cdm.simulate`` in sweep tests: ~N0 H_K events, sizes ~ 1/s on 1..K.
+
+    D(s) = 1/s on 1..K is the model's exact whole-loading size law (fixed N0, full loading),
+    so summary statistics have known expectations. Raises ``cdm.NumericalError`` for K = 13,
+    to test a failing run.
+    """
+    from cdm.errors import NumericalError
+
+    if params.K == 13:
+        raise NumericalError("K = 13: the stand-in engine refuses this value")
+    rng = np.random.default_rng(seed)
+    k = int(params.K)
+    w = 1.0 / np.arange(1, k + 1)
+    n = rng.poisson(params.N0 * w.sum())
+    s = rng.choice(np.arange(1, k + 1), size=n, p=w / w.sum())
+    return pd.DataFrame({"event_id": np.arange(n), "eps": np.sort(rng.uniform(0, eps_max, n)),
+                         "s": s.astype(np.int64)})

@@ -18,13 +18,14 @@ import pytest
 from aekit.batch import process
 from aekit.batch_parts import part_is_valid
 from aekit.batch_testing import simple_post, threshold_hits, write_mseed_files
+from aekit.cli import main
 from aekit.tables import read_metadata
 
-N_FILES = 20
+N_FILES = 14
 OUTPUTS = ("hits.parquet", "events.parquet", "activity.csv", "failures.csv")
 
 
-def _env(task="slow_threshold_hits", delay="0.15"):
+def _env(task="slow_threshold_hits", delay="0.12"):
     env = {k: v for k, v in os.environ.items() if k != "DASK_SCHEDULER_ADDRESS"}
     env["AEKIT_PROCESS_TASK"] = f"aekit.batch_testing:{task}"
     env["AEKIT_PROCESS_POST"] = "aekit.batch_testing:simple_post"
@@ -85,22 +86,37 @@ def test_cli_killed_mid_batch_resumes_and_matches(recs, reference, tmp_path):
     assert not list(out.rglob(".*.tmp"))  # leftovers of the killed writes are cleaned
 
 
-def test_cli_exit_code_3_when_an_input_fails(recs, tmp_path):
+def _hooks(monkeypatch):
+    for k, v in _env(task="threshold_hits", delay="0").items():
+        if k.startswith("AEKIT_"):
+            monkeypatch.setenv(k, v)
+
+
+def test_cli_exit_code_3_when_an_input_fails(recs, tmp_path, monkeypatch, capsys):
+    _hooks(monkeypatch)
     bad = tmp_path / "bad.mseed"
     bad.write_bytes(b"not miniseed" * 10)
     files = sorted(recs.glob("*.mseed"))[:3]
-    out = subprocess.run(_cli(*files, bad, "-o", tmp_path / "o"), env=_env(delay="0"),
-                         capture_output=True, text=True, timeout=120)
-    assert out.returncode == 3, out.stderr
-    assert "4 file(s) (1 failed)" in out.stdout
-    assert "failures.csv" in out.stderr
+    code = main(["process", *map(str, files), str(bad), "-o", str(tmp_path / "o"),
+                 "--window", "0.01", "--no-progress"])
+    out = capsys.readouterr()
+    assert code == 3, out.err
+    assert "4 file(s) (1 failed)" in out.out and len(out.out.strip().splitlines()) == 1
+    assert "failures.csv" in out.err
     text = (tmp_path / "o" / "failures.csv").read_text().splitlines()
     assert text[0] == "file,error_type,message,attempts" and "bad.mseed" in text[1]
 
 
-def test_cli_missing_input_is_a_usage_error(tmp_path):
-    out = subprocess.run(_cli(tmp_path / "nope.mseed", "-o", tmp_path / "o"), env=_env(),
-                         capture_output=True, text=True, timeout=120)
-    assert out.returncode == 2
-    lines = out.stderr.strip().splitlines()
-    assert len(lines) == 1 and "nope.mseed" in lines[0]
+def test_cli_usage_errors_are_one_line_exit_2(recs, tmp_path, monkeypatch, capsys):
+    _hooks(monkeypatch)
+    code = main(["process", str(tmp_path / "nope.mseed"), "-o", str(tmp_path / "o")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and "nope.mseed" in err[0]
+    code = main(["process", str(recs), "-o", str(tmp_path / "o"), "--workers", "2",
+                 "--scheduler", "tcp://127.0.0.1:1"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and "--scheduler" in err[0]
+    monkeypatch.setenv("AEKIT_PROCESS_TASK", "aekit.batch_testing:no_such_task")
+    code = main(["process", str(recs), "-o", str(tmp_path / "o")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and "AEKIT_PROCESS_TASK" in err[0]

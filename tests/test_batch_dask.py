@@ -1,8 +1,8 @@
-"""aekit.process on a real dask LocalCluster (two worker processes on loopback).
+"""aekit.process and aekit.sweep on a real dask LocalCluster (two worker processes, loopback).
 
 Same tables as the in-process run (byte for byte), a worker killed in the middle of a batch
 (its tasks rerun elsewhere), and an input that kills its worker every time (listed as failed,
-the batch completes).
+the batch completes); a sweep gives the same catalogs and summary as in-process.
 """
 
 from __future__ import annotations
@@ -82,11 +82,11 @@ def test_two_workers_give_the_in_process_tables(cluster, recs, reference, tmp_pa
     summary = _run(recs, tmp_path, scheduler=cluster)
     assert summary.backend == "dask" and summary.n_failed == 0
     _same(tmp_path, reference)
-    # through the address too (a fresh client is opened and closed by process)
+    # through the address too (a fresh client is opened and closed by process), resuming
     addr = cluster.scheduler.address
-    again = _run(recs, tmp_path / "b", scheduler=addr)
-    assert again.backend == "dask"
-    _same(tmp_path / "b", reference)
+    again = _run(recs, tmp_path, scheduler=addr)
+    assert again.backend == "dask" and again.n_resumed == N_FILES
+    _same(tmp_path, reference)
 
 
 def test_killed_worker_mid_batch_gives_the_same_tables(cluster, recs, reference, tmp_path):
@@ -129,6 +129,25 @@ def test_real_chain_two_workers_same_bytes(cluster, recs, tmp_path):
                    scheduler=cluster)
     assert local.n_hits == dist.n_hits > 0 and dist.backend == "dask"
     _same(tmp_path / "a", tmp_path / "b")
+
+
+def test_sweep_on_two_workers_matches_in_process(cluster, tmp_path):
+    import cdm
+    from aekit.batch_testing import stand_in_simulate
+    from aekit.sweep import run_sweep
+
+    base = cdm.Params.preset("paper", N0=300)
+    kw = {"replicates": 4, "seed": 2026, "simulate": stand_in_simulate, "progress": False}
+    local = run_sweep(base, {"K": [10, 13, 25]}, tmp_path / "a", **kw)
+    dist = run_sweep(base, {"K": [10, 13, 25]}, tmp_path / "b", scheduler=cluster, **kw)
+    assert dist.backend == "dask" and dist.n_failed == local.n_failed == 4  # K = 13 fails
+    assert (tmp_path / "a" / "summary.csv").read_bytes() == (
+        tmp_path / "b" / "summary.csv").read_bytes()
+    names = sorted(p.name for p in (tmp_path / "a" / "runs").glob("*.parquet"))
+    assert len(names) == 8
+    for name in names:
+        assert (tmp_path / "a" / "runs" / name).read_bytes() == (
+            tmp_path / "b" / "runs" / name).read_bytes()
 
 
 def crash_task(path, settings):

@@ -1,20 +1,20 @@
-"""aekit.sweep: run lists, child seeds, catalogs, summary, resume, refusal, failures, dask.
+"""aekit.sweep: run lists, child seeds, catalogs, summary, resume, refusal, failures.
 
 Most tests use a stand-in simulator (sizes drawn from D(s) ~ 1/s on 1..K, the exact whole-
 loading law of the model) so they are about the sweep machinery; one test runs cdm.simulate.
+The sweep on a LocalCluster is in tests/test_batch_dask.py (one cluster for both).
 """
 
 from __future__ import annotations
 
 import math
-import sys
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
 
 import cdm
+from aekit.batch_testing import stand_in_simulate
 from aekit.errors import ParameterError
 from aekit.sweep import MAX_RUNS, parse_sweep, read_sweep_table, run_sweep, sweep_runs
 from aekit.tables import read_metadata, read_table
@@ -22,17 +22,7 @@ from aekit.tables import read_metadata, read_table
 BASE = cdm.Params.preset("paper", N0=300)
 
 
-def fake_simulate(params, eps_max, *, seed=None, method=None):
-    """Stand-in for cdm.simulate: N0 * H_K events with sizes ~ 1/s on 1..K."""
-    if params.K == 13:
-        raise cdm.NumericalError("K = 13: unlucky engine")
-    rng = np.random.default_rng(seed)
-    K = int(params.K)
-    w = 1.0 / np.arange(1, K + 1)
-    n = rng.poisson(params.N0 * w.sum())
-    s = rng.choice(np.arange(1, K + 1), size=n, p=w / w.sum())
-    return pd.DataFrame({"event_id": np.arange(n), "eps": np.sort(rng.uniform(0, eps_max, n)),
-                         "s": s.astype(np.int64)})
+fake_simulate = stand_in_simulate
 
 
 def _sweep(out, grid, **kw):
@@ -149,28 +139,3 @@ def test_real_cdm_simulate_sweep(tmp_path):
     assert 0.5 * 2.929 * BASE.N0 < t["n_events"][0] < 1.05 * 2.929 * BASE.N0
     again = run_sweep(BASE, {"K": [10]}, tmp_path / "b", replicates=2, seed=1, progress=False)
     assert again.table["n_events"].tolist() == t["n_events"].tolist()
-
-
-@pytest.fixture(scope="module")
-def client():
-    distributed = pytest.importorskip("distributed")
-    import cloudpickle
-
-    cloudpickle.register_pickle_by_value(sys.modules[__name__])  # ship fake_simulate
-    cl = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  dashboard_address=None, host="127.0.0.1", silence_logs=50)
-    with distributed.Client(cl) as c:
-        yield c
-    cl.close()
-
-
-def test_sweep_on_two_workers_matches_in_process(client, tmp_path):
-    grid = {"K": [10, 13, 25]}
-    local = _sweep(tmp_path / "a", grid, replicates=4)
-    dist = _sweep(tmp_path / "b", grid, replicates=4, scheduler=client)
-    assert dist.backend == "dask" and dist.n_failed == local.n_failed == 4
-    assert (tmp_path / "a" / "summary.csv").read_bytes() == (
-        tmp_path / "b" / "summary.csv").read_bytes()
-    for name in sorted(p.name for p in Path(tmp_path / "a" / "runs").glob("*.parquet")):
-        assert (tmp_path / "a" / "runs" / name).read_bytes() == (
-            tmp_path / "b" / "runs" / name).read_bytes()
