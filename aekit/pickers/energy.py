@@ -14,10 +14,12 @@ def energy_ratio_curve(x: np.ndarray, L: int) -> tuple[np.ndarray, np.ndarray]:
     e = np.zeros((x.shape[0], n + 1))
     np.cumsum(x * x, axis=1, out=e[:, 1:])
     k = np.arange(L, n - L + 1)
-    after = e[:, k + L] - e[:, k]
-    before = e[:, k] - e[:, k - L]
-    floor = 1e-12 * e[:, -1:] / n + 1e-300  # leading exact zeros must not divide by zero
-    return k, after / (before + floor)
+    mid = e[:, L : n + 1 - L]  # slices, not fancy indexing: views instead of copies
+    after = e[:, 2 * L : n + 1] - mid
+    before = mid - e[:, : n + 1 - 2 * L]
+    before += 1e-12 * e[:, -1:] / n + 1e-300  # leading exact zeros must not divide by zero
+    after /= before
+    return k, after
 
 
 def _pick(x, fs, window_s, min_ratio, modified):
@@ -28,7 +30,7 @@ def _pick(x, fs, window_s, min_ratio, modified):
     if not (np.isfinite(min_ratio) and min_ratio > 1):
         raise ParameterError(f"min_ratio: expected > 1, got {min_ratio!r}")
     k, er = energy_ratio_curve(x, L)
-    cf = (er * np.abs(x[:, k])) ** 3 if modified else er
+    cf = (er * np.abs(x[:, L : L + len(k)])) ** 3 if modified else er
     j = np.argmax(cf, axis=1)
     r = np.arange(x.shape[0])
     peak = er[r, j]
