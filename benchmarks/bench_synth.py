@@ -261,7 +261,7 @@ def plot(result: dict, path: Path) -> None:
     ax[0].set_xlabel("records of 4096 samples (8 channels)")
     ax[0].set_ylabel("time, s")
     ax[0].set_title("speed (side by side, one run)")
-    ax[0].legend(fontsize=8)
+    ax[0].legend(fontsize=7, loc="upper left")
     ex = result["exponents"]
     c = ex["_ccdf"]
     x = np.asarray(c["raw_peaks_v"])

@@ -11,8 +11,8 @@ Records are inserted with one ``executemany`` in a transaction per chunk instead
   for 6.4 % of the sample indices below 1e6 at 10 MHz (k / 1e7 * 1e7 < k) the record lands
   one tick (100 ns, one sample) early. Here Time is integer sample arithmetic:
   ``trigger_sample * (timebase // fs)``, exact.
-- it commits one transaction per record: 86 us per 4096-sample record here against 37 us
-  with one ``executemany`` per chunk (2.3x, wall; benchmarks/bench_synth.py).
+- it commits one transaction per record: 2.3-3.4x slower (wall, two runs) than one
+  ``executemany`` per chunk for 4096-sample records (benchmarks/bench_synth.py).
 
 Samples are int16 counts of ``TR_mV`` millivolts (DataFormat 0, uncompressed), so vallenae
 decodes them to ``counts * TR_mV * 1e-3`` volts (float32).
