@@ -61,7 +61,7 @@ def expand_paths(paths: str | os.PathLike[str] | Iterable[str | os.PathLike[str]
             found = sorted(
                 f for f in p.rglob("*")
                 if f.is_file() and f.suffix.lower() in RECORDER_EXTENSIONS
-                and not f.name.startswith(".")
+                and not any(part.startswith(".") for part in f.relative_to(p).parts)
             )
             if not found:
                 raise InputError(
