@@ -215,6 +215,12 @@ def test_pick_errors():
         pick(x, FS, "threshold", k_sigma=-1)
 
 
+@pytest.mark.parametrize("name", list(PICKERS))
+def test_no_records_give_empty_arrays(name):
+    p = pick(np.zeros((0, N)), FS, name)
+    assert p.onset.shape == (0,) and p.quality.shape == (0,)
+
+
 def test_lazy_export_and_names():
     assert aekit.pick is pick
     assert DEFAULT_PICKER in PICKERS

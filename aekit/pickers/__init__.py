@@ -92,6 +92,8 @@ def pick(data: Any, fs: float, method: str | None = None, **options: Any) -> Pic
             f"{name}: unknown option(s) {', '.join(unknown)} (has {', '.join(allowed)})"
         )
     x, one = as_records(data, fs)
+    if x.shape[0] == 0:  # no records: nothing to pick
+        return Pick(np.zeros(0), np.zeros(0))
     # NaN/inf rows are flagged by each picker; their arithmetic warnings are noise
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
         onset, quality = fn(x, float(fs), **options)
