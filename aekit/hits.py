@@ -413,6 +413,12 @@ def detect_hits(
         x = np.asarray(tr.data, dtype=np.float64)
         if len(x) == 0:
             continue
+        if not np.isfinite(x).all():
+            bad = int(np.flatnonzero(~np.isfinite(x))[0])
+            raise InputError(
+                f"{meta['file'] or tr.id}: channel {meta['channel']} record {meta['record']}: "
+                f"non-finite sample at index {bad}"
+            )
         thr = _threshold(meta, x, threshold_v, threshold_db, threshold_sigma, meta["pretrigger"])
         full = clip_v if clip_v is not None else meta["clip_v"]
         arg = "threshold_v" if threshold_v is not None else "threshold_db"

@@ -9,7 +9,7 @@ import obspy
 import pytest
 from obspy.core.util import AttribDict
 
-from aekit.errors import ParameterError
+from aekit.errors import InputError, ParameterError
 from aekit.hits import HIT_COLUMNS, detect_hits, hit_chain
 
 DATA = Path(__file__).parent / "data" / "vallen"
@@ -213,6 +213,10 @@ def test_empty_stream_and_bad_parameters() -> None:
         detect_hits(st, hdt_s=0)
     with pytest.raises(ParameterError, match="threshold_v"):
         detect_hits(st, threshold_v=-1.0)
+    x = np.zeros(100)
+    x[42] = np.nan
+    with pytest.raises(InputError, match="non-finite sample at index 42"):
+        detect_hits(obspy.Stream([trace(x, FS, 0, threshold_v=1.0)]))
 
 
 def test_automatic_threshold_of_a_record_without_pretrigger() -> None:
