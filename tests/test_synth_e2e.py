@@ -12,14 +12,13 @@ crossing (or before the arrival) by more than a few samples.
 from __future__ import annotations
 
 import dataclasses
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
 
 import aekit
-from aekit.synth import synthesize
+from aekit.synth import join_hits, synthesize
 
 cdm = pytest.importorskip("cdm")
 if not hasattr(cdm, "simulate") or not hasattr(cdm, "Params"):
@@ -45,10 +44,8 @@ def chain(request, tmp_path_factory):
     summary = batch.process(files, base / "out", progress=False)
     assert summary.n_failed == 0
     hits = aekit.read_table(base / "out" / "hits.parquet")
-    hits["fname"] = [Path(f).name for f in hits["file"]]
-    rec = truth[truth.recorded]
-    j = hits.merge(rec, left_on=["fname", "record"], right_on=["file", "record"],
-                   suffixes=("", "_t"), validate="one_to_one")
+    j = join_hits(hits, truth)
+    assert not j.duplicated(["file", "record"]).any()
     return rise, cat, truth, hits, j
 
 
@@ -75,7 +72,7 @@ def test_timing_chain_is_exact(chain):
     _, _, _, _, j = chain
     # onset_ns - arrival_ns must equal (onset_sample - arrival_sample) samples: read start_ns,
     # record starts and the ns conversion add nothing (1 ns from rounding each side)
-    d = (j.onset_ns - j.arrival_ns) - (j.onset_sample - j.arrival_sample) * NS_PER_SAMPLE
+    d = j.onset_error_ns - j.onset_error_samples * NS_PER_SAMPLE
     assert np.abs(d).max() <= 1.0
     assert (j.onset_s == (j.onset_ns - 0) / 1e9).all()  # acquisition start 0 ns
 
@@ -109,7 +106,7 @@ def test_peak_amplitudes_within_the_noise(chain):
     meta = truth.attrs["metadata"]["derived"]
     sigma, lsb = meta["noise_rms_v"], meta["lsb_v"]
     j = j[(j.overlaps == 0) & ~j.clipped_t]
-    d = (j.amplitude_v - j.peak_sampled_v).to_numpy()
+    d = j.amplitude_error_v.to_numpy()
     # max over a record of |A g_k + sigma n_k|: within 6.5 sigma of the noise-free sampled
     # peak (Gaussian tail over 4096 samples and ~1500 records < 1e-6), biased up by the
     # largest noise near the peak

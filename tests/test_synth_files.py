@@ -278,3 +278,21 @@ def test_cli_synth(tmp_path, capsys):
     assert main([*args, "--max-bytes", "1000"]) == 2
     err = capsys.readouterr().err
     assert len(err.strip().splitlines()) == 1 and "max_bytes" in err
+
+
+def test_join_hits_matches_by_file_name_and_record(run):
+    from aekit.synth import join_hits
+
+    _, truth = run
+    rec = truth[truth.recorded].iloc[:3]
+    hits = pd.DataFrame({"file": [f"/elsewhere/{f}" for f in rec.file], "record": rec.record,
+                         "onset_ns": rec.arrival_ns + 200, "onset_sample": rec.arrival_sample + 2,
+                         "amplitude_v": rec.peak_sampled_v + 1e-6, "channel": rec.channel})
+    j = join_hits(hits, truth)
+    np.testing.assert_array_equal(j.onset_error_ns, 200)
+    np.testing.assert_allclose(j.onset_error_samples, 2)
+    np.testing.assert_allclose(j.amplitude_error_v, 1e-6)
+    assert (j.channel == j.channel_t).all()
+    bad = hits.assign(record=hits.record + 10**6)
+    with pytest.raises(InputError, match="no record in the truth"):
+        join_hits(bad, truth)

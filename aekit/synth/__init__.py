@@ -7,6 +7,7 @@ for the conventions (volt scale, SNR, threshold, timing, seeds) and docs/synth.m
 
 from __future__ import annotations
 
+from aekit.synth.compare import join_hits
 from aekit.synth.geometry import default_sensors, read_sensors, sensor_table
 from aekit.synth.synthesize import CATALOG_REQUIRED, TRUTH_COLUMNS, synthesize
 
@@ -14,6 +15,7 @@ __all__ = [
     "CATALOG_REQUIRED",
     "TRUTH_COLUMNS",
     "default_sensors",
+    "join_hits",
     "read_sensors",
     "sensor_table",
     "synthesize",
