@@ -3,9 +3,10 @@
 Definitions follow ``spec/signals.md`` section 2 exactly; each feature has one function here.
 All functions work on one flat 1-D sample array ``x`` (volts) and per-hit sample ranges, so a
 2-D block of triggered records (flattened row by row) and segments of one long continuous
-trace are measured by the same code, without a Python loop over samples or hits: sums use
-``np.add.reduceat`` over the concatenated hit samples, first/last threshold exceedances use
-``np.searchsorted`` on the exceedance positions.
+trace are measured by the same code, without a Python loop over samples or hits: the
+exceedances ``|v| >= thr`` are found once (:func:`hit_spans`), each hit's first/last one by
+``np.searchsorted``; peak (PDT), counts and the clipping plateau are computed on the
+exceedances only; energy and signal strength by ``np.add.reduceat`` over the hit samples.
 
 Conventions
 -----------
