@@ -128,12 +128,11 @@ def chart(res: dict, path: Path) -> None:
         ax.bar(np.arange(len(files)) + (i - 1) * w, vals, w, label=r,
                color=["C0", "C3", "C1"][i])
     ax.set_xticks(np.arange(len(files)), files)
-    ax.set_yscale("log")
-    ax.set_ylabel("read time per 1e6 samples (ms, log)")
+    ax.set_ylabel("read time per 1e6 samples (ms)")  # < 10x span: linear
     ax.set_title("Reading recorder files (ratios in one run; obspy.read of .tradb uses aekit's "
                  "plugin)", fontsize=9)
     ax.legend(fontsize=8)
-    ax.grid(True, axis="y", which="both", alpha=0.2)
+    ax.grid(True, axis="y", alpha=0.2)
     fig.tight_layout()
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=110, format="png")
