@@ -385,12 +385,15 @@ def plot_sim(res: dict[str, Any], path: Path) -> None:
 def summarise(res: dict[str, Any]) -> dict[str, Any]:
     """Worst silent rate per method and the failure regions in words (for performance.md)."""
     out: dict[str, Any] = {"pickers": {}, "fit": {}}
+    snrs = res["pickers"]["snr_db"]
     for name, cells in res["pickers"]["pickers"].items():
-        worst = max(c["silent"] for row in cells for c in row)
-        ok_snr = [s for j, s in enumerate(res["pickers"]["snr_db"])
-                  if min(row[j]["ok"] for row in cells) >= 0.5]
-        out["pickers"][name] = {"max_silent": worst,
-                                "lowest_snr_ok_all_shapes": min(ok_snr) if ok_snr else None}
+        # row 0: the abrupt burst of the spec's anchor table; later rows: slower rises
+        ok_snr = [s for j, s in enumerate(snrs) if cells[0][j]["ok"] >= 0.5]
+        out["pickers"][name] = {
+            "max_silent_abrupt": max(c["silent"] for c in cells[0]),
+            "max_silent_slow_rise": max(c["silent"] for row in cells[1:] for c in row),
+            "lowest_snr_ok_abrupt": min(ok_snr) if ok_snr else None,
+        }
     for key, cells in res["fit"]["cells"].items():
         out["fit"][key] = {"max_silent": max(c["silent"] for row in cells for c in row)}
     an = res["analytic"]["cells"]
