@@ -21,20 +21,22 @@ M = 200
 SNRS = (40, 20, 10, 6, 3)
 
 # (median, p90, max missed fraction) where a picker works; ("fail", min missed) where it must
-# fail by returning NaN. Measured (1000 records): see docs/pickers.md.
+# fail by returning NaN. Every picker at every SNR. Measured (1000 records): docs/pickers.md.
 EXPECT = {
-    "threshold": {40: (0.7, 0.9, 0.0), 20: (6.5, 8.0, 0.02), 6: ("fail", 0.7), 3: ("fail", 0.8)},
+    "threshold": {40: (0.7, 0.9, 0.0), 20: (6.5, 8.0, 0.02), 10: (80, 400, 0.4),
+                  6: ("fail", 0.7), 3: ("fail", 0.8)},
     "stalta": {40: (1.5, 1.8, 0.0), 20: (9.0, 10.0, 0.0), 10: (30, 55, 0.05),
-               3: ("fail", 0.9)},
+               6: ("fail", 0.6), 3: ("fail", 0.9)},
     "recursive_stalta": {40: (1.2, 1.4, 0.0), 20: (7.5, 8.5, 0.0), 10: (21, 27, 0.05),
                          6: ("fail", 0.7), 3: ("fail", 0.9)},
-    "aic": {40: (0.65, 1.0, 0.0), 20: (2.6, 3.8, 0.0), 10: (5.2, 25, 0.02), 6: (9.5, 150, 0.05)},
+    "aic": {40: (0.65, 1.0, 0.0), 20: (2.6, 3.8, 0.0), 10: (5.2, 25, 0.02), 6: (9.5, 150, 0.05),
+            3: (40, 700, 0.4)},
     "hinkley": {40: (2.2, 2.6, 0.0), 20: (2.8, 20, 0.05), 10: ("fail", 0.9), 6: ("fail", 0.9),
                 3: ("fail", 0.9)},
     "energy_ratio": {40: (2.7, 9.5, 0.0), 20: (2.9, 9.5, 0.0), 10: (5.5, 13, 0.05),
                      6: (8.0, 20, 0.35), 3: ("fail", 0.6)},
     "modified_energy_ratio": {40: (2.0, 2.5, 0.0), 20: (6.5, 8.5, 0.0), 10: (12, 18, 0.05),
-                              3: ("fail", 0.8)},
+                              6: (14, 25, 0.6), 3: ("fail", 0.8)},
     # the spec's targets for the default picker, and tighter measured bounds
     "two_step": {40: (0.3, 0.6, 0.0), 20: (0.8, 1.8, 0.0), 10: (1.8, 5.0, 0.01),
                  6: (3.0, 12.0, 0.02), 3: (5.5, 45.0, 0.05)},
