@@ -6,7 +6,6 @@ import base64
 import io
 import json
 from html.parser import HTMLParser
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -83,8 +82,10 @@ def report(tmp_path_factory):
     root = tmp_path_factory.mktemp("report")
     out = make_run(root, with_load=True)
     html = root / "site" / "report.html"
-    path = aekit.write_report(out, html, bootstrap=50, seed=3)
-    assert path == html
+    from aekit.cli import main
+
+    # through the CLI, so that the command is tested on the full report
+    assert main(["report", str(out), "-o", str(html), "--bootstrap", "50", "--seed", "3"]) == 0
     return {"root": root, "out": out, "html": html,
             "json": json.loads((root / "site" / "report.json").read_text())}
 
@@ -190,7 +191,13 @@ def test_truth_found_next_to_inputs_or_ignored(tmp_path):
     out2 = make_run(tmp_path / "b", with_truth=False)
     assert load_run(out2).truth is None
     html = tmp_path / "nt.html"
-    aekit.write_report(out2, html, bootstrap=0, n_waveforms=0)
+    # untruncated fit of truncated data: fast, and the fit's warning must reach the page
+    aekit.write_report(out2, html, bootstrap=0, n_waveforms=0,
+                       fit_options={"xmin": None, "xmax": None})
+    text = html.read_text()
+    assert "Fit warning" in text and "upper-truncated" in text
+    j = json.loads((tmp_path / "nt.json").read_text())
+    assert any("upper-truncated" in w for w in j["amplitude"]["warnings"])
     page = _Page()
     page.feed(html.read_text())
     assert "truth" not in page.sections and "strain" not in page.sections
@@ -241,21 +248,16 @@ def test_errors_name_the_path(tmp_path):
         aekit.write_report(out, tmp_path / "r.html", truth=tmp_path / "missing.parquet")
 
 
-def test_cli_report(tmp_path, capsys):
+def test_cli_report_errors(tmp_path, capsys):
     from aekit.cli import main
 
-    out = make_run(tmp_path, with_truth=False)
     html = tmp_path / "cli.html"
-    code = main(["report", str(out), "-o", str(html), "--bootstrap", "0", "--waveforms", "1"])
-    assert code == 0
-    assert str(html) in capsys.readouterr().out
-    assert Path(html).stat().st_size > 50_000
-    assert (tmp_path / "cli.json").is_file()
     assert main(["report", str(tmp_path / "x"), "-o", str(html)]) == 2
     err = capsys.readouterr().err
     assert len(err.strip().splitlines()) == 1 and str(tmp_path / "x") in err
-    assert main(["report", str(out), "-o", str(html), "--waveforms", "-1"]) == 2
+    assert main(["report", str(tmp_path), "-o", str(html), "--waveforms", "-1"]) == 2
     assert "--waveforms" in capsys.readouterr().err
+    assert not html.exists()
 
 
 def test_log_binned_density_discrete_is_probability_per_integer():

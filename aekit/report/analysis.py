@@ -8,6 +8,7 @@ stopping the report, because a report of a run with too few events is still usef
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -168,10 +169,16 @@ def fit_column(
     options.setdefault("name", column)
     options.setdefault("reference_err", REFERENCE_ERR)
     try:
-        res.fit = fit_power_law(x, discrete=discrete, **options)
+        # the fit's warnings (e.g. "looks upper-truncated") belong in the report, not stderr
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            res.fit = fit_power_law(x, discrete=discrete, **options)
     except AekitError as exc:
         res.error = str(exc)
         return res
+    msgs = [str(w.message) for w in caught]
+    if msgs:
+        res.extra["warnings"] = list(dict.fromkeys(msgs))
     if compare:
         try:
             res.comparison = compare_alternatives(x, res.fit)

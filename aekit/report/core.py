@@ -174,6 +174,8 @@ def exponent_words(df: analysis.DistributionFit, quantity: str,
         reason = cmp.get("reason") or ""
         head = f"preferred model: <b>{esc(pref)}</b>. " if pref else ""
         parts.append(f"<p>Model comparison: {head}{esc(reason)}</p>")
+    for w in d.get("warnings", []):
+        parts.append(f"<p class=\"bad\">Fit warning: {esc(w)}</p>")
     if df.dropped:
         parts.append(f"<p class=\"note\">{df.dropped} non-positive or non-finite value(s) of "
                      f"{esc(df.column)} were left out.</p>")

@@ -63,7 +63,9 @@ def activity_figure(activity: pd.DataFrame, *, title: str = "") -> Figure:
         Contract activity columns (window_start_s, window_end_s, n_hits, n_events, energy_eu,
         cumulative_energy_eu); times in s, energies in eu (1 eu = 1e-14 V^2 s).
     """
-    fig = Figure(figsize=(8.0, 7.5), layout="constrained")
+    # fixed margins (constrained layout costs a second full draw; see distribution_figure)
+    fig = Figure(figsize=(8.0, 7.5))
+    fig.subplots_adjust(left=0.11, right=0.97, bottom=0.07, top=0.95, hspace=0.12)
     axs = fig.subplots(3, 1, sharex=True)
     if activity is None or activity.empty:
         for ax in axs:
@@ -124,7 +126,8 @@ def strain_figure(
     fit_strain, fit_force : array, optional
         Model curve fitted to the load curve.
     """
-    fig = Figure(figsize=(8.0, 4.5), layout="constrained")
+    fig = Figure(figsize=(8.0, 4.5))
+    fig.subplots_adjust(left=0.1, right=0.88, bottom=0.12, top=0.91)
     ax = fig.subplots()
     ax.plot(strain, cumulative_energy, color=_C_DATA, lw=2, label="cumulative AE energy")
     ax.set_xlabel("strain")
@@ -339,7 +342,10 @@ def waveforms_figure(waves: Sequence[dict[str, Any]], *, zoom_us: float = 8.0) -
         Half-width of the zoom window around the onset, µs.
     """
     n = max(1, len(waves))
-    fig = Figure(figsize=(11.0, 2.5 * n + 0.3), layout="constrained")
+    height = 2.5 * n + 0.3
+    fig = Figure(figsize=(11.0, height))
+    fig.subplots_adjust(left=0.07, right=0.98, bottom=0.55 / height, top=1 - 0.35 / height,
+                        hspace=0.62, wspace=0.15)
     axs = fig.subplots(n, 2, squeeze=False, width_ratios=(2.2, 1))
     if not waves:
         _no_data(axs[0, 0], "no waveform could be read")
@@ -380,7 +386,8 @@ def waveforms_figure(waves: Sequence[dict[str, Any]], *, zoom_us: float = 8.0) -
 
 def truth_figure(matched: pd.DataFrame, *, alpha_rows: Sequence[tuple[str, Any]] = ()) -> Figure:
     """Recovered against true values: onset errors (µs) and hit against true amplitude (V)."""
-    fig = Figure(figsize=(10.0, 4.2), layout="constrained")
+    fig = Figure(figsize=(10.0, 4.2))
+    fig.subplots_adjust(left=0.08, right=0.98, bottom=0.13, top=0.92, wspace=0.25)
     ax_t, ax_a = fig.subplots(1, 2)
     ok = matched["hit_index"].to_numpy() >= 0
     err = matched["onset_error_ns"].to_numpy()[ok] / 1e3
