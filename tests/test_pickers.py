@@ -270,3 +270,26 @@ def test_real_pencil_lead_breaks_picked_before_the_hardware_trigger():
     for tr in st:
         p = pick(tr.data, tr.stats.sampling_rate)
         assert 470 < p.onset <= 501 and p.quality > 0.5, (tr.stats.aekit.record, p)
+
+
+@pytest.mark.parametrize("name", list(PICKERS))
+@pytest.mark.parametrize("scale", [1e-7, 1e6])
+def test_onsets_do_not_depend_on_the_volt_scale(records, name, scale):
+    """Real AE data are microvolts: no absolute floor may change a pick."""
+    _, x = records[20]
+    a = pick(x[:40], FS, name)
+    b = pick(x[:40] * scale, FS, name)
+    np.testing.assert_allclose(b.onset, a.onset, rtol=0, atol=1e-6, equal_nan=True)
+
+
+@pytest.mark.parametrize("name", list(PICKERS))
+def test_onsets_move_with_the_record_window(name):
+    """Cropping 300 samples off the start moves every onset by exactly 300 samples."""
+    rng = np.random.default_rng(15)
+    long = synthetic_burst(N + 300, FS, rng.uniform(2100, 2600, 40), 20, rng)
+    a = pick(long[:, :N], FS, name).onset
+    b = pick(long[:, 300:], FS, name).onset
+    both = np.isfinite(a) & np.isfinite(b)
+    assert both.mean() > 0.9
+    # the STA/LTA and filter start-up and whole-record statistics differ slightly between crops
+    assert np.median(np.abs(b[both] + 300 - a[both])) < 0.05
