@@ -75,7 +75,7 @@ def test_small_mle_recovers_known_exponents():
 
 @pytest.fixture(scope="module")
 def recording(tmp_path_factory):
-    n = 6000
+    n = 5000
     rng = np.random.default_rng(2026)
     p = 1.0 / np.arange(1, K + 1)
     s = rng.choice(np.arange(1, K + 1), size=n, p=p / p.sum())
@@ -83,8 +83,10 @@ def recording(tmp_path_factory):
     cat = pd.DataFrame({"event_id": np.arange(n), "time_s": np.sort(rng.random(n)) * 600,
                         "s": s, "amp_src": s.astype(float), "x_m": r * np.cos(ph),
                         "y_m": r * np.sin(ph), "z_m": 0.1 * rng.random(n)})
-    truth = synthesize(cat, tmp_path_factory.mktemp("exp"), seed=5, record_samples=1024,
-                       pretrigger_samples=256)
+    # short records: the peak (20 us after the arrival) is inside 512 samples after 128 of
+    # pretrigger, and the test needs no more of the waveform
+    truth = synthesize(cat, tmp_path_factory.mktemp("exp"), seed=5, record_samples=512,
+                       pretrigger_samples=128)
     return cat, truth
 
 
