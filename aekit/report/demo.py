@@ -118,7 +118,8 @@ def run_demo(
     Parameters
     ----------
     out_dir : path-like
-        Output directory (created; an existing demo there is overwritten).
+        Output directory (created; an existing demo there is overwritten, and recorder files
+        left in DIR/recordings by an earlier demo are removed).
     n0 : int, optional
         Number of force lines N0 (default: the preset's 784).
     seed : int
@@ -173,6 +174,12 @@ def run_demo(
     step("simulate", t0, f"{len(catalog)} avalanches -> {out / 'catalog.parquet'}")
 
     rec = out / "recordings"
+    if rec.is_dir():
+        # a previous demo in DIR (maybe of another size) must not leave recorder files that
+        # 'process' would pick up with the new ones
+        for f in rec.iterdir():
+            if f.is_file() and f.suffix.lower() in (".tradb", ".mseed"):
+                f.unlink()
     say(f"[2/5] synthesize: 8-channel Vallen recordings, {snr_db:g} dB SNR at 7 cm, "
         f"{DEMO_SYNTH['fs'] / 1e6:g} MHz, threshold {DEMO_SYNTH['threshold_db']:g} dB_AE")
     t0 = time.perf_counter()
