@@ -82,24 +82,26 @@ def _phi_k(z: np.ndarray, k: int) -> np.ndarray:
     """``phi_k(z) = int_0^1 e^(z s) s^k ds`` for k = 0, 1, 2, stable for all real z."""
     z = np.asarray(z, dtype=float)
     small = np.abs(z) < 2.0
-    zs = np.where(small, 0.0, z)
-    ser = np.zeros_like(z)
-    term = np.ones_like(z)
-    zz = np.where(small, z, 0.0)
-    for j in range(40):
-        if j:
-            term = term * zz / j
-        ser += term / (j + k + 1)
-    zb = np.where(small, 1.0, zs)
-    with np.errstate(over="ignore", invalid="ignore"):
-        ez = np.exp(zb)
-        if k == 0:
-            big = np.expm1(zb) / zb
-        elif k == 1:
-            big = (ez * (zb - 1.0) + 1.0) / zb**2
-        else:
-            big = (ez * (zb * zb - 2.0 * zb + 2.0) - 2.0) / zb**3
-    return np.where(small, ser, big)
+    out = np.empty(z.shape)
+    if small.any():
+        # Taylor series sum_j z^j / (j! (j + k + 1)); 2^26/26! < 1e-19
+        zz = np.where(small, z, 0.0)
+        ser = np.zeros(z.shape)
+        for j in range(26, -1, -1):  # Horner in z with 1/j! folded in
+            ser = ser * zz / (j + 1) + 1.0 / (j + k + 1)
+        out = np.where(small, ser, out)
+    if not small.all():
+        zb = np.where(small, 1.0, z)
+        with np.errstate(over="ignore", invalid="ignore"):
+            ez = np.exp(zb)
+            if k == 0:
+                big = np.expm1(zb) / zb
+            elif k == 1:
+                big = (ez * (zb - 1.0) + 1.0) / zb**2
+            else:
+                big = (ez * (zb * zb - 2.0 * zb + 2.0) - 2.0) / zb**3
+        out = np.where(small, out, big)
+    return out
 
 
 def _log_integral(c: np.ndarray, u0: np.ndarray, u1: np.ndarray, p: int) -> np.ndarray:

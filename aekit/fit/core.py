@@ -49,6 +49,13 @@ class Law:
             return _laws.disc_moments(alpha, self.xmin, self.xmax)[0]
         return _laws.cont_logq(np.asarray(alpha) - 1.0, self.L)
 
+    def logq_mean(self, alpha: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """ln Q(alpha) and E_alpha[w] in one pass (the discrete sums give both)."""
+        if self.discrete:
+            logq, m, _ = _laws.disc_moments(alpha, self.xmin, self.xmax)
+            return logq, m
+        return self.logq(alpha), _laws.cont_mean_var(np.asarray(alpha) - 1.0, self.L)[0]
+
     def mean_var(self, alpha: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         if self.discrete:
             _, m, v = _laws.disc_moments(alpha, self.xmin, self.xmax)
@@ -108,27 +115,44 @@ def interval_from_wbar(
     sig = np.clip(sig, 1e-4, 10.0)
 
     def excess(a):
-        with np.errstate(invalid="ignore", over="ignore"):
-            d = n * (law.logq(a) + a * wbar - h_hat) - q
-        return np.where(np.isnan(d), np.inf, d)
+        """n [h(a) - h(alpha_hat)] - q and its derivative n (wbar - E_a[w])."""
+        with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
+            logq, m = law.logq_mean(a)
+            d = n * (logq + a * wbar - h_hat) - q
+        bad = np.isnan(d) | np.isinf(d)
+        return np.where(bad, np.inf, d), np.where(bad, np.nan, n * (wbar - m))
 
     ends = []
     for side in (-1.0, 1.0):
-        near = alpha.copy()
-        step = 2.0 * sig
+        # h is convex: from a point beyond the root, Newton steps approach it monotonically
+        step = 1.5 * np.sqrt(2 * q) * sig
         far = alpha + side * step
-        for _ in range(60):  # expand until the likelihood has dropped by q
-            ok = excess(far) > 0
+        for _ in range(60):  # expand until the likelihood has dropped by more than q
+            d, _ = excess(far)
+            ok = d > 0
             if ok.all():
                 break
             step = np.where(ok, step, 2.0 * step)
             far = np.where(ok, far, alpha + side * step)
-        for _ in range(64):  # bisection: |near - far| shrinks to ~1e-19 * step
-            mid = 0.5 * (near + far)
-            up = excess(mid) > 0
-            far = np.where(up, mid, far)
-            near = np.where(up, near, mid)
-        ends.append(0.5 * (near + far))
+        near = alpha.copy()
+        x = far
+        for _ in range(60):
+            d, dd = excess(x)
+            pos = d > 0
+            far = np.where(pos, x, far)
+            near = np.where(pos, near, x)
+            with np.errstate(invalid="ignore", divide="ignore"):
+                xn = x - d / dd
+            # keep inside the bracket (bisect when Newton cannot be trusted: the infinite
+            # excess of an untruncated law at alpha <= 1)
+            lo_b, hi_b = np.minimum(near, far), np.maximum(near, far)
+            badn = ~np.isfinite(xn) | (xn <= lo_b) | (xn >= hi_b)
+            xn = np.where(badn, 0.5 * (near + far), xn)
+            done = np.abs(xn - x) <= 1e-12 * (1.0 + np.abs(x))
+            x = xn
+            if done.all():
+                break
+        ends.append(x)
     return ends[0], ends[1], "profile likelihood"
 
 
