@@ -5,7 +5,9 @@ from __future__ import annotations
 import base64
 import io
 import json
+import sys
 from html.parser import HTMLParser
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -274,3 +276,29 @@ def test_log_binned_density_discrete_is_probability_per_integer():
     assert ge[-1] == pytest.approx(np.mean(x == K))
     # CCDF at s = 10 is the tail mass of the law
     assert ge[u == 10][0] == pytest.approx(p[9:].sum(), abs=4 * np.sqrt(p[9:].sum() / n))
+
+
+def _run_example(name: str, *args: str) -> None:
+    import runpy
+
+    script = Path(__file__).parent.parent / "examples" / name
+    old = sys.argv
+    sys.argv = [str(script), *args]
+    try:
+        runpy.run_path(str(script), run_name="__main__")
+    finally:
+        sys.argv = old
+
+
+def test_examples_fit_column_and_figures(report, tmp_path, capsys):
+    out = report["out"]
+    _run_example("fit_column.py", str(out / "events.parquet"), "amplitude_v", "--unit", "V",
+                 "--bootstrap", "0", "--png", str(tmp_path / "fit.png"))
+    text = capsys.readouterr().out
+    alpha = report["json"]["amplitude"]["fit"]["alpha"]
+    assert f"alpha = {alpha:.4f}" in text  # same fit as the report's
+    assert (tmp_path / "fit.png").read_bytes()[:8] == PNG_MAGIC
+    _run_example("activity_and_amplitudes.py", str(out), "--prefix", str(tmp_path / "ex"))
+    assert "amplitude exponent" in capsys.readouterr().out
+    for name in ("ex_activity.png", "ex_amplitude.png"):
+        assert (tmp_path / name).stat().st_size > 20_000
