@@ -17,6 +17,7 @@ from aekit.synth.waveforms import (
     event_window_noise,
     quantize,
     record_noise,
+    sampled_peak,
     trigger_scan,
 )
 
@@ -95,6 +96,18 @@ def test_burst_matrix_equals_direct_evaluation(shape):
     # float32 template arithmetic: far below one count (>= 1e-4 of the peak)
     assert np.abs(got - ref).max() < 2e-6
     assert got.dtype == np.float32
+
+
+@pytest.mark.parametrize("shape", [SHAPE, BurstShape(150e3, 20e-6, 100e-6, 1e6),
+                                   BurstShape(150e3, 20e-6, 100e-6, 500e3),
+                                   BurstShape(150e3, 2e-6, 10e-6, 2e6),
+                                   BurstShape(300e3, 50e-6, 1e-3, 1e6)])
+def test_sampled_peak_is_the_max_over_the_whole_grid(shape):
+    frac = np.linspace(0, 1, 101)[:-1]
+    n = int(shape.rise + 20 * shape.decay) + 10
+    brute = np.abs(burst(np.arange(n)[None, :] - frac[:, None], shape)).max(axis=1)
+    np.testing.assert_array_equal(sampled_peak(frac, shape), brute)
+    assert (brute <= 1).all()
 
 
 def test_float32_burst_close_to_float64():

@@ -45,11 +45,11 @@ from aekit.synth.propagation import amplitudes_v, distances_m, travel_ns
 from aekit.synth.waveforms import (
     INT16_MAX,
     BurstShape,
-    burst,
     burst_matrix,
     event_window_noise,
     quantize,
     record_noise,
+    sampled_peak,
     trigger_scan,
 )
 
@@ -417,10 +417,8 @@ def synthesize(
         t_file[:] = names[0]
         t_asample = (i0 + frac).ravel()
     a_flat = amp.ravel()
-    # noise-free peak on the sample grid: the crest at t = rise falls between samples, so
-    # the sampled peak is lower by up to 1 - cos(pi f0 / fs) and the rise slope (0.4 % here)
-    k = np.floor(shape.rise + frac.ravel())[:, None] + np.arange(-1, 3)[None, :]
-    g_peak = np.abs(burst(k - frac.ravel()[:, None], shape)).max(axis=1)
+    # noise-free peak on the sample grid: the crest at t = rise falls between samples
+    g_peak = sampled_peak(frac, shape)
     truth = pd.DataFrame(
         {
             "event_id": cat["event_id"].to_numpy()[ee],

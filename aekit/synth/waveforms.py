@@ -9,8 +9,8 @@ The burst (time t in seconds since the arrival, rise time T_r, decay time T_d, f
 The envelope peaks at t = T_r where a carrier crest sits, so max |g| = 1 exactly and the
 continuous peak of ``A g`` is A: the truth's amplitude_v is the noise-free peak. The sampled
 peak is lower: the crest falls between samples (up to 1 - cos(pi f0 / fs) = 1.1e-3 at
-150 kHz / 10 MHz) on the rise slope (up to 0.5 / (T_r fs) = 2.5e-3); the truth's
-peak_sampled_v gives it exactly.
+150 kHz / 10 MHz, 11 % at 1 MHz) on the rise slope (up to 0.5 / (T_r fs) = 2.5e-3 at 10 MHz);
+:func:`sampled_peak` (the truth's peak_sampled_v) gives it exactly.
 
 Speed: evaluating cos and exp per sample costs ~70 ns here; :func:`burst_matrix` instead
 writes the decaying part as Re[exp(lambda k) C_r] with one complex template over the record
@@ -34,6 +34,7 @@ __all__ = [
     "event_window_noise",
     "quantize",
     "record_noise",
+    "sampled_peak",
     "trigger_scan",
 ]
 
@@ -105,6 +106,22 @@ def burst(t: np.ndarray, shape: BurstShape, dtype: type = np.float64) -> np.ndar
     rise = t < r
     env[rise] = np.maximum(t[rise], 0) / r
     return env * carrier
+
+
+def sampled_peak(frac: np.ndarray, shape: BurstShape) -> np.ndarray:
+    """max_k |g(k - frac)| over integer k: the noise-free peak on the sample grid (float64).
+
+    The sample nearest the crest at t = T_r has |g| >= LB = cos(omega/2) min(1 - 0.5/T_r,
+    exp(-0.5/T_d)) (samples); every sample with a smaller envelope than LB can be skipped,
+    which leaves t in [T_r (1 - (1 - LB)), T_r - T_d ln LB] (a few samples at 10 MHz, ~17 at
+    1 MHz where the crests of the other polarity compete).
+    """
+    r, d, w = shape.rise, shape.decay, shape.omega
+    lb = np.cos(w / 2) * min(1 - 0.5 / r, np.exp(-0.5 / d))
+    lo, hi = r * lb, r - d * np.log(lb)
+    frac = np.asarray(frac, dtype=float).ravel()
+    k = np.arange(int(np.floor(lo)) - 1, int(np.ceil(hi + 1)) + 2)
+    return np.abs(burst(k[None, :] - frac[:, None], shape)).max(axis=1)
 
 
 def burst_matrix(offsets: np.ndarray, n_samples: int, shape: BurstShape) -> np.ndarray:
