@@ -288,7 +288,7 @@ def _annotate(st: Stream, path: Path, layout: str | None, pretrigger: int | None
 
 
 def _problem(tr: Trace) -> str | None:
-    a = tr.stats.aekit
+    """What makes a trace unusable (None if nothing)."""
     fs = tr.stats.sampling_rate
     if not np.isfinite(fs) or fs <= 0:
         return f"sampling rate {fs} Hz is not positive"
@@ -300,7 +300,6 @@ def _problem(tr: Trace) -> str | None:
         if bad.any():
             return (f"{int(bad.sum())} NaN/inf samples of {data.size} "
                     f"(first at sample {int(np.argmax(bad))})")
-    del a
     return None
 
 

@@ -32,7 +32,8 @@ from aekit.errors import InputError, ParameterError
 __all__ = ["is_tradb", "read_tradb"]
 
 _SQLITE_MAGIC = b"SQLite format 3\x00"
-_COLUMNS = "SetID, TRAI, Time, Chan, ParamID, Pretrigger, Thr, SampleRate, Samples, DataFormat"
+_COLUMNS = ("SetID, TRAI, Time, Chan, ParamID, Pretrigger, Thr, SampleRate, Samples, DataFormat, "
+            "Status")
 
 
 def _as_path(filename: Any) -> Path | None:
@@ -154,7 +155,7 @@ def read_tradb(
 
     traces: list[Trace] = []
     for row in rows:
-        setid, trai, time, chan, pid, pretrig, thr, fs, nsamp, fmt = row[:10]
+        setid, trai, time, chan, pid, pretrig, thr, fs, nsamp, fmt, status = row[:11]
         where = f"{path}: record TRAI {trai} (SetID {setid}, channel {chan})"
         if time is None or chan is None or fs is None or nsamp is None:
             raise InputError(f"{where}: missing Time, Chan, SampleRate or Samples")
@@ -164,7 +165,7 @@ def read_tradb(
             raise InputError(f"{where}: ParamID {pid} not in tr_params")
         adc_uv, tr_mv = params[int(pid)]
         if not headonly:
-            blob = row[10]
+            blob = row[11]
             if blob is None:
                 raise InputError(f"{where}: no sample data")
             if fmt == 0 and len(blob) % 2:
@@ -199,7 +200,7 @@ def read_tradb(
         tr.stats.tradb = AttribDict(
             {"trai": int(trai) if trai is not None else -1, "setid": int(setid),
              "time_ticks": int(time), "timebase": timebase, "param_id": int(pid),
-             "status": None, "data_format": int(fmt) if fmt is not None else -1,
+             "status": status, "data_format": int(fmt) if fmt is not None else -1,
              "tr_mv": float(tr_mv or 0.0), "adc_uv": float(adc_uv or 0.0),
              "samples": int(nsamp)}
         )
