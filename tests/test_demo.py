@@ -2,27 +2,29 @@
 
 from __future__ import annotations
 
+import contextlib
+import io
 import json
 import re
-import subprocess
-import sys
 
 import numpy as np
 import pandas as pd
 import pytest
 from test_report import _Page
 
+from aekit.cli import main
 from aekit.report.demo import MAX_BYTES, SMALL_N0, dir_size
 
 
 @pytest.fixture(scope="module")
 def demo(tmp_path_factory):
     out = tmp_path_factory.mktemp("demo") / "demo-out"
-    cmd = [sys.executable, "-m", "aekit.cli", "demo", "-o", str(out), "--small",
-           "--bootstrap", "20", "--seed", "5"]
-    res = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
-    assert res.returncode == 0, res.stderr[-3000:]
-    return {"dir": out, "stdout": res.stdout,
+    buf = io.StringIO()
+    # in-process through the CLI entry point (a subprocess would add seconds of imports)
+    with contextlib.redirect_stdout(buf):
+        code = main(["demo", "-o", str(out), "--small", "--bootstrap", "20", "--seed", "5"])
+    assert code == 0, buf.getvalue()[-3000:]
+    return {"dir": out, "stdout": buf.getvalue(),
             "json": json.loads((out / "report.json").read_text())}
 
 
