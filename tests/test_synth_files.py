@@ -188,6 +188,14 @@ def test_mseed_round_trips_at_1mhz_and_refuses_10mhz(tmp_path):
     t_v = synthesize(cat, tmp_path / "v", seed=5, fs=1e6, record_samples=1024,
                      pretrigger_samples=256)
     pd.testing.assert_frame_equal(t_m.drop(columns="file"), t_v.drop(columns="file"))
+    # at 1 MHz the sampled peak is up to 13 % below the continuous one; the written peak is
+    # the sampled one plus noise
+    d = t_v.attrs["metadata"]["derived"]
+    ok = t_v.recorded & (t_v.overlaps == 0)
+    dev = (t_v.peak_recorded_v - t_v.peak_sampled_v)[ok]
+    assert np.abs(dev).max() < 6.5 * d["noise_rms_v"] + d["lsb_v"]
+    loss = (1 - t_v.peak_sampled_v / t_v.amplitude_v)[ok]
+    assert 0.05 < loss.max() < 0.14 and loss.min() >= 0
     st = aekit.read(tmp_path / "m" / "synth.mseed", layout="triggered")
     sv = aekit.read(tmp_path / "v" / "synth.tradb")
     key = {(tr.stats.aekit.channel, tr.stats.aekit.start_ns): tr.data for tr in sv}
