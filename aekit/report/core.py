@@ -241,6 +241,12 @@ def build_report(
     report["run"] = {"inputs": run.inputs, "settings": settings, "counts": counts}
     body = [_table([[counts[k] for k in ("files", "hits", "events", "failures")]],
                    ("files", "hits", "events", "failures"), ident="counts")]
+    extra = {k: run.summary[k] for k in ("backend", "workers", "elapsed_s", "run_t0_ns")
+             if k in run.summary}
+    if extra:
+        report["run"].update(extra)
+        body.append("<p class=\"note\">" + esc("; ".join(f"{k} {fmt(v)}"
+                                                           for k, v in extra.items())) + "</p>")
     body.append("<h3>Inputs</h3><ul>" + "".join(f"<li><code>{esc(p)}</code></li>"
                                                   for p in run.inputs[:50]) + "</ul>"
                 if run.inputs else "<p class=\"note\">No summary.json: inputs unknown.</p>")

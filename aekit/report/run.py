@@ -105,10 +105,10 @@ def find_truth(outdir: Path, summary: dict[str, Any]) -> Path | None:
     candidates: list[Path] = []
     for item in raw:
         p = Path(item)
+        candidates.append(p)
         if not p.is_absolute():
             # relative inputs are relative to where 'aekit process' ran; try the run dir too
             candidates.append(outdir / p)
-        candidates.append(p)
     seen: set[Path] = set()
     for p in candidates:
         base = p if p.is_dir() else p.parent
