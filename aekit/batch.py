@@ -32,6 +32,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pandas as pd
 
 from aekit import __version__
@@ -267,10 +268,12 @@ def _events_and_activity(
         # files with epoch times) would ask for ~1e8 windows: say so instead of filling memory
         span_s = float(hits["onset_s"].max())
         if span_s / window > MAX_WINDOWS:
+            # name the outlier: often one file with a corrupted start time
+            last = hits["file"].iloc[int(np.argmax(hits["onset_s"].to_numpy()))]
             raise InputError(
                 f"inputs: hits span {span_s:.3g} s from the run start, {span_s / window:.3g} "
-                f"windows of {window:g} s (> {MAX_WINDOWS:.0e}); do the files share one time "
-                "base? (a .tradb without absolute start counts from 1970)"
+                f"windows of {window:g} s (> {MAX_WINDOWS:.0e}); latest hit in {last}; do the "
+                "files share one time base? (a .tradb without absolute start counts from 1970)"
             )
     events = build_events(hits)
     load_curve = read_load_curve(load) if isinstance(load, (str, os.PathLike)) else load

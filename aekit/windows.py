@@ -35,6 +35,9 @@ ACTIVITY_COLUMNS = [
     "cumulative_energy_eu",
 ]
 
+#: more windows than this is a time-base error, not a measurement (1e7 windows ~ 0.5 GB)
+MAX_WINDOWS = 10_000_000
+
 # accepted header names (lower case, units in brackets/parentheses and after "_" stripped)
 _ALIASES = {
     "time_s": ("time", "t", "time_s", "zeit", "seconds", "test_time"),
@@ -230,6 +233,12 @@ def activity(
             raise ParameterError(f"end_s: must be > start_s ({start_s}), got {end_s!r}")
         n_w = int(np.ceil((end_s - start_s) / window))
     n_w = max(n_w, 1)
+    if n_w > MAX_WINDOWS:
+        # one far-off onset (a corrupted header's date, mixed time bases) must not fill memory
+        raise InputError(
+            f"hits: times span {n_w * window:.3g} s, {n_w:.3g} windows of {window:g} s "
+            f"(> {MAX_WINDOWS:.0e}); do all inputs share one time base?"
+        )
     # edges from integer multiples: no drift of accumulated float additions
     edges = start_s + window * np.arange(n_w + 1, dtype=float)
     energy = _counts_in(th, hits["energy_eu"].to_numpy(float), edges)
