@@ -175,3 +175,16 @@ def test_budget_refuses_before_writing(tmp_path):
     with pytest.raises(OutputError, match="free"):
         budget.check(huge, 1e30, tmp_path)
     assert "705.0 kB" in plan.describe() and "80 records" in plan.describe()
+
+
+# ------------------------------------------------------------------ integer time arithmetic
+def test_arrival_samples_exact_without_overflow():
+    from aekit.synth.synthesize import _arrival_samples
+
+    rng = np.random.default_rng(8)
+    ns = np.concatenate([rng.integers(0, 10**15, 2000), [0, 1, 10**9 - 1, 10**9, 10**15 - 1]])
+    for fs in (100_000, 1_000_000, 5_000_000, 10_000_000):
+        k, frac = _arrival_samples(ns.astype(np.int64), fs)
+        exact = [n * fs for n in ns.tolist()]  # Python ints: no overflow (ns * fs > 2**63)
+        assert k.tolist() == [e // 10**9 for e in exact]
+        assert frac.tolist() == [(e % 10**9) / 1e9 for e in exact]
