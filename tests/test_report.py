@@ -92,6 +92,7 @@ def report(tmp_path_factory):
             "json": json.loads((root / "site" / "report.json").read_text())}
 
 
+@pytest.mark.slow  # builds a full report (module fixture) in ~10 s
 def test_html_structure_every_figure_present_and_non_empty(report):
     text = report["html"].read_text(encoding="utf-8")
     assert text.startswith("<!DOCTYPE html>")
@@ -118,6 +119,7 @@ def test_html_structure_every_figure_present_and_non_empty(report):
     assert report["json"]["figures"] == {n: f"report_{n}.png" for n in EXPECTED_FIGURES}
 
 
+@pytest.mark.slow  # builds a full report (module fixture) in ~10 s
 def test_json_run_counts_and_activity(report):
     j = report["json"]
     c = j["run"]["counts"]
@@ -130,6 +132,7 @@ def test_json_run_counts_and_activity(report):
     assert j["strain"]["strain_max"] == pytest.approx(0.05)
 
 
+@pytest.mark.slow  # builds a full report (module fixture) in ~10 s
 def test_json_truth_comparison_known_answers(report):
     t = report["json"]["truth"]
     hits = pd.read_parquet(report["out"] / "hits.parquet")
@@ -142,6 +145,7 @@ def test_json_truth_comparison_known_answers(report):
     assert t["events_true"] == N_EVENTS and t["events_found"] == N_EVENTS
 
 
+@pytest.mark.slow  # builds a full report (module fixture) in ~10 s
 def test_amplitude_exponent_recovered(report):
     """Event amplitudes are a 1.15 power law on two decades: the fit must find it."""
     a = report["json"]["amplitude"]
@@ -164,6 +168,7 @@ def test_amplitude_exponent_recovered(report):
     assert eref["delta"] == pytest.approx(1.075) and eref["err"] == pytest.approx(0.025)
 
 
+@pytest.mark.slow  # builds a full report (module fixture) in ~10 s
 def test_waveforms_read_back_and_picked(report):
     waves = report["json"]["waveforms"]
     assert len(waves) == 4
@@ -176,6 +181,7 @@ def test_waveforms_read_back_and_picked(report):
         assert w["truth"] == pytest.approx(w["hit_onset"] - ONSET_SHIFT_NS * 5e6 / 1e9, abs=1e-6)
 
 
+@pytest.mark.slow  # builds a full report (module fixture) in ~10 s
 def test_words_in_html(report):
     text = report["html"].read_text(encoding="utf-8")
     fit = report["json"]["amplitude"]["fit"]
@@ -185,6 +191,7 @@ def test_words_in_html(report):
     assert "not a Vallen .tradb" in text  # the failure is listed
 
 
+@pytest.mark.slow  # builds a full report (module fixture) in ~10 s
 def test_truth_found_next_to_inputs_or_ignored(tmp_path):
     out = make_run(tmp_path, with_truth=True)
     run = load_run(out)
@@ -290,6 +297,7 @@ def _run_example(name: str, *args: str) -> None:
         sys.argv = old
 
 
+@pytest.mark.slow  # builds a full report (module fixture) in ~10 s
 def test_examples_fit_column_and_figures(report, tmp_path, capsys):
     out = report["out"]
     _run_example("fit_column.py", str(out / "events.parquet"), "amplitude_v", "--unit", "V",
