@@ -11,7 +11,7 @@ Records are inserted with one ``executemany`` in a transaction per chunk instead
   for 6.4 % of the sample indices below 1e6 at 10 MHz (k / 1e7 * 1e7 < k) the record lands
   one tick (100 ns, one sample) early. Here Time is integer sample arithmetic:
   ``trigger_sample * (timebase // fs)``, exact.
-- it commits one transaction per record: 2.3-3.4x slower (wall, two runs) than one
+- it commits one transaction per record: 2.3-4.1x slower (wall, three runs) than one
   ``executemany`` per chunk for 4096-sample records (benchmarks/bench_synth.py).
 
 Samples are int16 counts of ``TR_mV`` millivolts (DataFormat 0, uncompressed), so vallenae
