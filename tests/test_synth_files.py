@@ -54,7 +54,7 @@ def test_outputs_and_truth_contract(run):
                                                "synth.json"}
     back = aekit.read_table(out / "truth.parquet", columns=TRUTH_COLUMNS)
     assert len(back) == 40 * 8
-    assert back.attrs["metadata"]["synth"]["seed"] == 11
+    assert back.attrs["metadata"]["synth"]["seed"] == back.attrs["metadata"]["seed"] == 11
     assert back.attrs["metadata"]["derived"]["noise_rms_v"] == pytest.approx(1e-5)  # 100 uV, 20 dB
     assert back["arrival_ns"].dtype == np.int64
     np.testing.assert_array_equal(back["arrival_s"], back["arrival_ns"] / 1e9)

@@ -467,8 +467,8 @@ def synthesize(
         "amplitude_model": "A = ref_amplitude_v * amp_src * (ref_distance_m / r) * "
         "exp(-kappa_per_m * (r - ref_distance_m)), r >= min_distance_m",
     }
-    meta = {"synth": settings, "derived": derived, "plan": plan.to_dict(), "files": names,
-            "catalog_metadata": cat_meta}
+    meta = {"seed": seed, "entropy": str(entropy), "synth": settings, "derived": derived,
+            "plan": plan.to_dict(), "files": names, "catalog_metadata": cat_meta}
     truth.attrs["metadata"] = meta
     if dry_run:
         return truth
