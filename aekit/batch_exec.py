@@ -82,13 +82,21 @@ def dask_client(
             client.close()
         return
     # Local cluster: one thread per process so numeric code never oversubscribes the cores.
-    cluster = distributed.LocalCluster(
-        n_workers=int(workers),
-        threads_per_worker=1,
-        processes=True,
-        dashboard_address=None,
-        silence_logs=logging.ERROR,
-    )
+    # The nanny's default MALLOC_TRIM_THRESHOLD_=65536 for workers disables glibc's dynamic
+    # mmap threshold, so every large numpy temporary becomes a fresh mmap + page faults: the
+    # signal chain ran 1.6-2x slower per file in a worker than in-process (measured on this
+    # machine, benchmarks/bench_batch.py). Unset it (None removes a pre-spawn variable); the
+    # thread limits (OMP/MKL/OpenBLAS = 1) are kept.
+    import dask
+
+    with dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}):
+        cluster = distributed.LocalCluster(
+            n_workers=int(workers),
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=None,
+            silence_logs=logging.ERROR,
+        )
     try:
         with distributed.Client(cluster) as client:
             yield client

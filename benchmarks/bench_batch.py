@@ -18,12 +18,16 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import shutil
 import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
+
 from aekit.batch import process
+from aekit.batch_exec import dask_client
 from aekit.batch_testing import noop_task, simple_post, threshold_hits, write_mseed_files
 from aekit.tables import versions
 
@@ -62,13 +66,18 @@ def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="40 files instead of 200 (< 60 s)")
     ap.add_argument("--files", type=int, default=None)
+    ap.add_argument("--repeats", type=int, default=None,
+                    help="alternating 1- and 2-worker runs, best of each (default 2; quick 1)")
     args = ap.parse_args(argv)
     n_files = args.files or (40 if args.quick else 200)
     n_noop = 100 if args.quick else 400
+    if args.repeats is None:
+        args.repeats = 1 if args.quick else 2
     import distributed
     from obspy import read
 
     task, task_name, post, post_name = _chain()
+    load0 = os.getloadavg()[0]
     work = Path(tempfile.mkdtemp(prefix="aekit-bench-batch-"))
     try:
         t_write, files = _timed(lambda: write_mseed_files(
@@ -77,15 +86,30 @@ def main(argv=None) -> dict:
         t_read, _ = _timed(lambda: [read(str(p)) for p in files])
         kw = {"task": task, "post": post, "window": 1.0, "progress": False}
         _warm(task, str(files[0]))  # first-call imports/JIT out of the timings, here ...
-        t1, s1 = _timed(lambda: process(work / "in", work / "w1", **kw))
-        t_start, cluster = _timed(lambda: distributed.LocalCluster(
-            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
-            silence_logs=50))
-        with distributed.Client(cluster) as client:
+        # the cluster aekit itself starts for --workers 2 (aekit.batch_exec.dask_client)
+        t0 = time.perf_counter()
+        with dask_client(2) as client:
             client.wait_for_workers(2)
+            t_start = time.perf_counter() - t0
             client.run(_warm, task, str(files[0]))  # ... and in every worker
-            t2, _ = _timed(lambda: process(work / "in", work / "w2", scheduler=client, **kw))
-            identical = _same(work / "w1", work / "w2")
+            # alternate 1 and 2 workers and keep the best of each: the machine is shared, and
+            # the minimum is the least disturbed measurement of the same work
+            runs1, runs2, ceil1, ceil2 = [], [], [], []
+            for r in range(args.repeats):
+                t1, s1 = _timed(lambda r=r: process(work / "in", work / f"w1_{r}", **kw))
+                t2, _ = _timed(lambda r=r: process(work / "in", work / f"w2_{r}",
+                                                   scheduler=client, **kw))
+                runs1.append(t1)
+                runs2.append(t2)
+                # what the machine offers right now: the same fixed CPU work (16 equal numpy
+                # tasks) sequentially here and on the two workers
+                ceil1.append(_timed(lambda: [_burn(i) for i in range(16)])[0])
+                ceil2.append(_timed(lambda: client.gather(
+                    [client.submit(_burn, i, pure=False) for i in range(16)]))[0])
+            t1, t2 = min(runs1), min(runs2)
+            identical = all(_same(work / "w1_0", work / d) for d in
+                            [f"w1_{r}" for r in range(args.repeats)]
+                            + [f"w2_{r}" for r in range(args.repeats)])
             # per-task overhead: a task that does nothing, grouped as process groups it
             noop = write_noop_inputs(work / "noop", n_noop)
             nkw = {"task": noop_task, "post": simple_post, "progress": False}
@@ -94,7 +118,6 @@ def main(argv=None) -> dict:
             tr1, _ = _timed(lambda: process(noop, work / "n1", **nkw))  # all resumed
             td, _ = _timed(lambda: client.gather(
                 [client.submit(_empty, i, pure=False) for i in range(n_noop)]))
-        cluster.close()
         t2_incl = t2 + t_start
         result = {
             "what": "aekit process, 1 vs 2 workers (LocalCluster, 1 thread each) on synthetic "
@@ -110,8 +133,14 @@ def main(argv=None) -> dict:
                 "process_workers_2": t2,
                 "cluster_startup": t_start,
                 "process_workers_2_incl_startup": t2_incl,
+                "process_workers_1_all_repeats": runs1,
+                "process_workers_2_all_repeats": runs2,
             },
+            "repeats": args.repeats,
+            "load_average_1min_at_start": load0,
             "speedup_2_workers": t1 / t2,
+            "speedup_ceiling_same_moment": min(ceil1) / min(ceil2),
+            "ceiling_seconds": {"sequential": ceil1, "two_workers": ceil2},
             "speedup_2_workers_incl_startup": t1 / t2_incl,
             "process_w1_over_read": t1 / t_read,
             "identical_tables_1_vs_2_workers": identical,
@@ -132,9 +161,18 @@ def main(argv=None) -> dict:
     (DOCS / "bench_batch.json").write_text(json.dumps(result, indent=2) + "\n")
     _plot(result, DOCS / "bench_batch.png")
     print(json.dumps({k: result[k] for k in ("seconds", "speedup_2_workers",
+                                             "speedup_ceiling_same_moment",
                                              "identical_tables_1_vs_2_workers",
                                              "per_task_overhead_ms")}, indent=2))
     return result
+
+
+def _burn(i: int) -> float:
+    """Fixed CPU work (~0.1 s): the yardstick of the parallelism the machine has to offer."""
+    x = np.random.default_rng(i).random(1_000_000)
+    for _ in range(20):
+        x = np.sqrt(x * x + 1.0) - 0.5
+    return float(x[0])
 
 
 def _empty(i):
@@ -172,8 +210,9 @@ def _plot(r: dict, path: Path) -> None:
         a1.text(b.get_x() + b.get_width() / 2, v, f"{v:.1f} s", ha="center", va="bottom")
     a1.set_ylabel("wall time, s")
     a1.set_title(f"{r['files']['n']} files x {r['files']['channels']} ch, 1 MHz "
-                 f"({r['files']['total_mb']:.0f} MB): speed-up {r['speedup_2_workers']:.2f}x",
-                 fontsize=9)
+                 f"({r['files']['total_mb']:.0f} MB): speed-up {r['speedup_2_workers']:.2f}x\n"
+                 f"(fixed CPU work at the same moment: {r['speedup_ceiling_same_moment']:.2f}x; "
+                 f"load average {r['load_average_1min_at_start']:.1f} on 2 cores)", fontsize=9)
     o = r["per_task_overhead_ms"]
     labels2 = ["dask empty task\n(anchor)", "aekit in-process", "aekit on dask\n(2 workers)",
                "aekit resume\ncheck"]
