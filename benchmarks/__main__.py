@@ -11,6 +11,10 @@ timings of one are not disturbed by another. Full mode is sized to about ten min
 statuses and wall times go to docs/bench_all.json; docs/performance.md is then rebuilt from the
 JSON files every benchmark wrote (tables of their headline numbers, links to their charts, the
 machine they ran on).
+
+``--quick`` is a check (CI): the published full-mode results in docs/ are put back after each
+module and the quick outputs land in $TMPDIR/aekit-bench-quick/ with their statuses in its
+bench_all.json; ``--quick --publish`` leaves them in docs/ and rebuilds the page.
 """
 
 from __future__ import annotations
@@ -19,8 +23,10 @@ import argparse
 import json
 import os
 import platform
+import shutil
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 from typing import Any
@@ -29,6 +35,7 @@ ROOT = Path(__file__).resolve().parent.parent
 DOCS = ROOT / "docs"
 BENCH = Path(__file__).resolve().parent
 #: words that mark a headline number in a benchmark's JSON (ratios measured in one run)
+QUICK_DIR = Path(tempfile.gettempdir()) / "aekit-bench-quick"
 HEADLINE_WORDS = frozenset({"ratio", "speedup", "over", "vs", "faster"})
 
 
@@ -42,8 +49,22 @@ def module_of(name: str) -> str:
     return "benchmarks.stability" if name == "stability" else f"benchmarks.bench_{name}"
 
 
-def run_one(name: str, quick: bool, timeout_s: float) -> dict[str, Any]:
+def outputs_of(name: str) -> list[Path]:
+    """The docs/ files a benchmark writes."""
+    if name == "stability":
+        return [DOCS / "stability.json", *sorted(DOCS.glob("stability_*.png"))]
+    return [DOCS / f"bench_{name}.json", DOCS / f"bench_{name}.png"]
+
+
+def run_one(name: str, quick: bool, timeout_s: float, keep: Path | None = None
+            ) -> dict[str, Any]:
+    """Run one benchmark in a subprocess.
+
+    With ``keep`` (quick mode), the published docs/ results are put back afterwards and the
+    quick outputs moved to ``keep``: a CI check must not overwrite full-mode results.
+    """
     cmd = [sys.executable, "-m", module_of(name), *(["--quick"] if quick else [])]
+    saved = {p: p.read_bytes() for p in outputs_of(name) if p.exists()} if keep else {}
     t0 = time.perf_counter()
     try:
         proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=timeout_s)
@@ -51,6 +72,13 @@ def run_one(name: str, quick: bool, timeout_s: float) -> dict[str, Any]:
     except subprocess.TimeoutExpired:
         code, tail = -1, [f"timed out after {timeout_s:.0f} s"]
     wall = time.perf_counter() - t0
+    if keep is not None:
+        keep.mkdir(parents=True, exist_ok=True)
+        for p in outputs_of(name):
+            if p.exists():
+                shutil.move(str(p), str(keep / p.name))
+        for p, data in saved.items():
+            p.write_bytes(data)
     status = "ok" if code == 0 else "failed"
     print(f"  {name:12s} {status:6s} {wall:7.1f} s   {' '.join(cmd[2:])}", flush=True)
     if code != 0:
@@ -207,6 +235,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("names", nargs="+", help="'all', 'report', or benchmark names "
                     f"({', '.join(available())})")
     ap.add_argument("--quick", action="store_true", help="CI sizes (each module < 60 s)")
+    ap.add_argument("--publish", action="store_true",
+                    help="with --quick: leave the quick results in docs/ (default: keep the "
+                    "published full-mode results there; quick ones go to "
+                    "$TMPDIR/aekit-bench-quick)")
     ap.add_argument("--timeout", type=float, default=None,
                     help="per-benchmark limit in s (default 300 quick, 1200 full)")
     args = ap.parse_args(argv)
@@ -219,8 +251,18 @@ def main(argv: list[str] | None = None) -> int:
         timeout = args.timeout or (300.0 if args.quick else 1200.0)
         print(f"benchmarks ({'quick' if args.quick else 'full'}): {', '.join(names)}")
         t0 = time.perf_counter()
-        runs = [run_one(n, args.quick, timeout) for n in names]
-        print(f"  total {time.perf_counter() - t0:.1f} s")
+        # outside the repository: nothing for a "git add docs/" to pick up by mistake
+        keep = QUICK_DIR if args.quick and not args.publish else None
+        runs = [run_one(n, args.quick, timeout, keep) for n in names]
+        print(f"  total {time.perf_counter() - t0:.1f} s"
+              + (f"; quick outputs in {keep}" if keep else ""))
+        if keep is not None:  # the published tables stay; record the check only
+            from aekit.tables import write_json
+
+            write_json({"quick": True, "machine": machine(), "runs": runs},
+                       keep / "bench_all.json")
+            print(f"-> {keep / 'bench_all.json'} (docs/performance.md unchanged)")
+            return 0 if all(r["status"] == "ok" for r in runs) else 1
     path = write_report(runs, args.quick if runs is not None else None)
     print(f"-> {path}")
     return 0 if runs is None or all(r["status"] == "ok" for r in runs) else 1
