@@ -119,6 +119,7 @@ def test_continuous_records_are_joined(tmp_path):
             tr.data, np.concatenate([r["counts"] for r in mine]) * (TR_MV * 1e-3))
         assert tr.stats.aekit.layout == "continuous" and tr.stats.aekit.record == -1
         assert tr.stats.aekit.start_ns == 50_000 * 100
+        assert tr.stats.npts == len(tr.data) == 4 * n  # the header counts the joined samples
     assert len(aekit.read(path, layout="triggered")) == 8
     # a gap on one channel keeps the file triggered in auto mode
     recs[-1]["ticks"] += 1

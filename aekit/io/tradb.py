@@ -250,7 +250,10 @@ def _join_continuous(st: Stream, *, force: bool) -> Stream:
                 groups.append([tr])
         for g in groups:
             first = g[0]
-            tr = Trace(data=np.concatenate([t.data for t in g]), header=first.stats.copy())
+            data = np.concatenate([t.data for t in g])
+            header = first.stats.copy()
+            header.npts = len(data)  # Trace() keeps a header's npts instead of counting the data
+            tr = Trace(data=data, header=header)
             tr.stats.aekit.update(
                 {"record": -1, "layout": "continuous", "pretrigger": 0,
                  "records": [t.stats.aekit.record for t in g]}
