@@ -168,11 +168,14 @@ def plot(fixed, scan, path):
     ax1.set_ylabel("RMSE / Cramer-Rao bound")
     ax1.set_title("Fixed-range fits: accuracy vs time")
     ax1.legend(fontsize=7, loc="upper left")
-    ns = [r["n"] for r in scan]
-    ax2.loglog(ns, [r["aekit_s"] for r in scan], "o-", label="aekit exact KS scan")
-    pl = [(r["n"], r["powerlaw_s"]) for r in scan if r["powerlaw_s"]]
-    if pl:
-        ax2.loglog(*zip(*pl, strict=True), "x--", label="powerlaw.Fit (xmin scan)")
+    for i, a in enumerate(sorted({r["alpha"] for r in scan}, reverse=True)):
+        rs = [r for r in scan if r["alpha"] == a]
+        ax2.loglog([r["n"] for r in rs], [r["aekit_s"] for r in rs], "o-", color=f"C{i}",
+                   label=f"aekit exact KS scan, alpha {a}")
+        pl = [(r["n"], r["powerlaw_s"]) for r in rs if r["powerlaw_s"]]
+        if pl:
+            ax2.loglog(*zip(*pl, strict=True), "x--", color=f"C{i}",
+                       label=f"powerlaw.Fit, alpha {a}")
     ax2.set_xlabel("n (pure power law)")
     ax2.set_ylabel("time per scan [s]")
     ax2.set_title("xmin scan (side by side, same data)")
