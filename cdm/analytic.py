@@ -415,11 +415,18 @@ def _exp_integrate(f, xq: np.ndarray, fq: np.ndarray, beta: float, h: float) -> 
         drive[0] = 0.0
         drive[1:] = wl * fn[:-1] + wr * fn[1:]
         # I_{j+1} = e^{-h/beta} I_j + drive_{j+1}: a first-order recursive filter
-        In = lfilter([1.0], [1.0, -float(decay)], drive)
+        bad = ~np.isfinite(drive)
+        if bad.any():  # +inf (K = inf beyond eps_c) stays +inf; lfilter would make it NaN
+            first = int(np.argmax(bad))
+            head = lfilter([1.0], [1.0, -float(decay)], drive[:first])
+            In = np.concatenate([head, np.full(n + 1 - first, drive[first])])
+        else:
+            In = lfilter([1.0], [1.0, -float(decay)], drive)
         j = np.clip(np.floor(xq / h).astype(np.int64), 0, n)
         d = np.maximum(xq - nodes[j], 0.0)
         dq, wlq, wrq = _weights(d / beta)
-        out = dq * In[j] + wlq * fn[j] + wrq * fq
+        # a zero weight times an infinite f (K = inf beyond eps_c) must give 0, not NaN
+        out = dq * In[j] + np.where(wlq > 0, wlq * fn[j], 0.0) + np.where(wrq > 0, wrq * fq, 0.0)
     return out
 
 

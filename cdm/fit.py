@@ -223,20 +223,35 @@ def fit_curve(
     def model_force(m: _Model) -> np.ndarray:
         return m.N0 * m.E0 * sigma(m, x, form=form, grid_step=h)
 
+    # residual of a trial point where the model overflows: very bad, yet small enough that
+    # J^T J of the finite differences stays finite
+    big = 1e6 * (float(np.max(np.abs(y))) or 1.0)
+
     def resid(theta: np.ndarray) -> np.ndarray:
-        with np.errstate(all="ignore"):
-            r = model_force(build(theta)) - y
-        r = np.where(np.isfinite(r), r, 1e30)
+        try:
+            with np.errstate(all="ignore"):
+                r = model_force(build(theta)) - y
+        except NumericalError:  # a^K overflow at a trial point: a very bad fit, not a crash
+            r = np.full(y.shape, big)
+        r = np.clip(np.where(np.isfinite(r), r, big), -big, big)
         return r / w if w is not None else r
 
     scale = float(np.std(y)) or 1.0
     try:
-        sol = least_squares(resid, theta0, method="trf", x_scale="jac", diff_step=1e-5,
+        sol = least_squares(resid, theta0, method="trf", diff_step=1e-5,
                             f_scale=scale, max_nfev=400)
     except (ValueError, FloatingPointError) as exc:
         raise NumericalError(f"fit_curve: optimisation failed ({exc})") from exc
     mbest = build(sol.x)
-    r = model_force(mbest) - y
+    try:
+        with np.errstate(all="ignore"):
+            r = model_force(mbest) - y
+    except NumericalError as exc:
+        raise NumericalError(f"fit_curve: the model overflows at the end of the fit ({exc}); "
+                             "start from smaller K or a") from exc
+    if not np.all(np.isfinite(r)) or np.any(np.abs(r) >= big):
+        raise NumericalError("fit_curve: no finite model near the start values (a^K overflows "
+                             "or the curve is far off); start from smaller K or a")
     nfree = len(free)
     dof = max(x.size - nfree, 1)
     J = sol.jac

@@ -251,3 +251,6 @@ def test_general_tau_with_K_inf():
     fragile = REF.replace(q=1.01 / 1.02, K=math.inf)  # tau > 1: runaway avalanche, infinite
     s = cdm.sigma(fragile, eps)
     assert s[0] == 0 and np.isinf(s[1:]).all()
+    # with creation the infinity stays +inf (no NaN from the recursive filter)
+    s = cdm.sigma(fragile.replace(beta=0.01), [0.0, 0.01, 0.05])
+    assert s[0] == 0 and np.isposinf(s[1:]).all()

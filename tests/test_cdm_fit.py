@@ -77,3 +77,12 @@ def test_fit_curve_argument_errors():
         cdm.fit_curve(eps, F[:-1])
     with pytest.raises(ParameterError, match="sigma_n"):
         cdm.fit_curve(eps, F, sigma_n=-1.0)
+
+
+def test_fit_reports_an_overflowing_start_instead_of_a_wrong_answer():
+    true = Params.preset("paper", a=1.5, q=1.5, K=20, beta=0.0)
+    eps = np.linspace(0.001, 0.1, 120)
+    data = cdm.force(true, eps, form="fixed")
+    start = true.replace(K=1700)  # a^K = e^689: trial points overflow float64
+    with pytest.raises(cdm.NumericalError, match="fit_curve"):
+        cdm.fit_curve(eps, data, params=start, free=("eps_d", "K"), form="fixed")
