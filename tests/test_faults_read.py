@@ -319,3 +319,30 @@ def test_valid_files_read_without_warnings(corpus):
         warnings.simplefilter("error", UserWarning)
         for p in corpus.values():
             assert len(aekit.read(p)) >= 1
+
+
+# ----------------------------------------------------------------------------- CLI
+def test_cli_missing_input_exit_2(tmp_path, capsys):
+    from aekit.cli import main
+
+    code = main(["process", str(tmp_path / "nope.mseed"), "-o", str(tmp_path / "o"),
+                 "--no-progress"])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and "nope.mseed" in err and len(err.splitlines()) == 1
+
+
+@pytest.mark.parametrize("fmt", ["MSEED", "TRADB"])
+def test_cli_bad_file_is_listed_in_failures(tmp_path, corpus, capsys, fmt):
+    import pandas as pd
+
+    from aekit.cli import main
+
+    bad = tmp_path / f"cut{fu.EXTENSIONS[fmt]}"
+    bad.write_bytes(corpus[fmt].read_bytes()[:1000])
+    code = main(["process", str(bad), str(corpus["SAC"]), "-o", str(tmp_path / "o"),
+                 "--no-progress", "--retries", "0"])
+    assert code == 3
+    fails = pd.read_csv(tmp_path / "o" / "failures.csv")
+    assert list(fails["file"]) == [str(bad.absolute())]
+    assert fails.loc[0, "error_type"] == "InputError" and str(bad) in fails.loc[0, "message"]
+    assert len(aekit.read_table(tmp_path / "o" / "hits.parquet")) == 1  # the SAC's hit
