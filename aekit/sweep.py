@@ -36,6 +36,7 @@ import numpy as np
 import pandas as pd
 
 from aekit import __version__
+from aekit.batch_cli import MAX_RUNS, wants_sweep
 from aekit.batch_exec import Executor
 from aekit.errors import InputError, NotAvailableError, ParameterError
 from aekit.tables import read_metadata, read_table, versions, write_json, write_table
@@ -47,10 +48,9 @@ __all__ = [
     "read_sweep_table",
     "run_sweep",
     "sweep_runs",
+    "wants_sweep",
 ]
 
-#: a sweep larger than this needs ``yes=True`` (CLI ``--yes``)
-MAX_RUNS = 10_000
 _STATS = ("n_events", "n_restructurings", "mean_size", "max_size", "exponent",
           "exponent_sigma", "exponent_xmin", "exponent_n_tail")
 
@@ -247,10 +247,13 @@ def run_one(group: list[dict[str, Any]]) -> list[dict[str, Any]]:
                 simulate = spec["simulate"] or _default_simulate()
                 params = _apply(spec["base"], spec["params"])
                 seed = np.random.SeedSequence(spec["entropy"], spawn_key=tuple(spec["spawn_key"]))
-                kw = {} if spec["method"] is None else {"method": spec["method"]}
+                kw = dict(spec.get("simulate_kw") or {})
+                if spec["method"] is not None:
+                    kw["method"] = spec["method"]
                 catalog = simulate(params, spec["eps_max"], seed=seed, **kw)
                 stats = _stats(catalog, params.K, spec["fit"])
                 meta = {
+                    **dict(catalog.attrs.get("metadata") or {}),  # the engine's own record
                     "params": params.to_dict(),
                     "seed": {"entropy": str(spec["entropy"]),
                              "spawn_key": list(spec["spawn_key"])},
@@ -275,7 +278,8 @@ def _lost(spec: dict[str, Any], exc: BaseException) -> dict[str, Any]:
 def _run_key(spec: dict[str, Any], params_dict: dict[str, Any], sim_name: str) -> str:
     ident = {"params": params_dict, "eps_max": spec["eps_max"], "method": spec["method"],
              "entropy": str(spec["entropy"]), "spawn_key": list(spec["spawn_key"]),
-             "simulate": sim_name, "fit": spec["fit"], "aekit": __version__}
+             "simulate": sim_name, "simulate_kw": spec["simulate_kw"], "fit": spec["fit"],
+             "aekit": __version__}
     return hashlib.sha256(json.dumps(ident, sort_keys=True, default=str).encode()).hexdigest()
 
 
@@ -299,6 +303,7 @@ def run_sweep(
     max_runs: int = MAX_RUNS,
     fit: bool = True,
     simulate: Callable[..., pd.DataFrame] | None = None,
+    simulate_kw: Mapping[str, Any] | None = None,
 ) -> SweepSummary:
     """Run a sweep of ``cdm.simulate`` and write one catalog per run plus a summary table.
 
@@ -328,6 +333,8 @@ def run_sweep(
         Fit the discrete power-law exponent of the sizes with ``aekit.fit`` (xmin 1, xmax K).
     simulate : callable, optional
         Replaces ``cdm.simulate`` (same signature; a module-level function).
+    simulate_kw : mapping, optional
+        Further keyword arguments of ``cdm.simulate`` for every run (d_eps, births, ...).
 
     Returns
     -------
@@ -367,7 +374,7 @@ def run_sweep(
         spec = {
             "run_id": i, "base": base_params, "params": r["params"], "eps_max": float(eps_max),
             "method": method, "entropy": child.entropy, "spawn_key": list(child.spawn_key),
-            "fit": bool(fit), "simulate": simulate,
+            "fit": bool(fit), "simulate": simulate, "simulate_kw": dict(simulate_kw or {}),
             "catalog": str(out / "runs" / f"run_{i:05d}.parquet"),
         }
         spec["key"] = _run_key(spec, p.to_dict(), sim_name)
@@ -438,56 +445,27 @@ def run_sweep(
 # --------------------------------------------------------------------------- CLI adapter
 
 
-def add_sweep_arguments(p: Any) -> None:
-    """Add the sweep options to the ``aekit simulate`` parser."""
-    from aekit.cli._common import positive_int
-
-    g = p.add_argument_group(
-        "sweeps (with --sweep or --sweep-table, -o is an output directory: runs/, summary.csv)")
-    g.add_argument("--sweep", action="append", default=None, metavar="PARAM=v1,v2,...",
-                   help="sweep a parameter of cdm.Params (or m, the Weibull modulus); repeat "
-                   "for a grid (Cartesian product)")
-    g.add_argument("--sweep-table", default=None, metavar="FILE",
-                   help="CSV/Parquet table of parameter sets, one per row")
-    g.add_argument("--replicates", type=positive_int, default=1,
-                   help="runs per parameter set, each with its own child seed")
-    g.add_argument("--workers", type=positive_int, default=1,
-                   help="local dask worker processes (1 runs in-process, without dask)")
-    g.add_argument("--scheduler", default=None,
-                   help="address of an existing dask scheduler (default: $DASK_SCHEDULER_ADDRESS)")
-    g.add_argument("--scheduler-file", default=None,
-                   help="scheduler file of an existing dask cluster")
-    g.add_argument("--yes", action="store_true",
-                   help=f"run a sweep of more than {MAX_RUNS} runs")
-
-
-def wants_sweep(args: Any) -> bool:
-    """True when the ``aekit simulate`` arguments ask for a sweep."""
-    return bool(getattr(args, "sweep", None) or getattr(args, "sweep_table", None))
-
-
 def cli_run(args: Any) -> int:
     """``aekit simulate --sweep ...``: run the sweep, print one line, return the exit code."""
-    import cdm
+    from aekit.cli.simulate import _params
 
     if args.sweep and args.sweep_table:
         raise ParameterError("--sweep and --sweep-table: give one of them, not both")
     if args.scheduler and args.workers > 1:
         raise ParameterError("--workers and --scheduler: give one of them, not both")
-    changes: dict[str, Any] = {}
-    if getattr(args, "N0", None) is not None:
-        changes["N0"] = args.N0
-    if getattr(args, "K", None) is not None:
-        changes["K"] = _value(str(args.K))
-    base = cdm.Params.preset(args.preset, **changes)
+    base = _params(args)  # the preset with --N0/--K/--beta applied, as for a single run
     grid = parse_sweep(args.sweep) if args.sweep else read_sweep_table(args.sweep_table)
     out = Path(args.output)
     if out.suffix.lower() in (".parquet", ".csv") and not out.is_dir():
         raise ParameterError(f"-o {out}: a sweep writes a directory, not one catalog file")
+    simulate_kw = {k: v for k, v in (
+        ("d_eps", getattr(args, "d_eps", None)), ("births", getattr(args, "births", None)),
+        ("height_m", getattr(args, "height", None)), ("gamma", getattr(args, "gamma", None)),
+    ) if v is not None}
     res = run_sweep(
         base, grid, out, replicates=args.replicates, eps_max=args.eps_max, seed=args.seed,
         method=args.method, workers=args.workers, scheduler=args.scheduler,
-        scheduler_file=args.scheduler_file, yes=args.yes,
+        scheduler_file=args.scheduler_file, yes=args.yes, simulate_kw=simulate_kw,
     )
     print(f"aekit simulate: {res.line()} -> {out}")
     return res.exit_code

@@ -38,6 +38,9 @@ def register(sub):
                    help="source amplitude exponent, amp_src = s**gamma")
     p.add_argument("-o", "--output", required=True,
                    help="catalog file (.parquet, or .csv)")
+    from aekit.batch_cli import add_sweep_arguments
+
+    add_sweep_arguments(p)  # --sweep, --replicates, --sweep-table, --workers, ... (issue 8)
     return p
 
 
@@ -65,7 +68,13 @@ def _params(args):
 
 def run(args) -> int:
     import cdm
+    from aekit.batch_cli import wants_sweep
     from aekit.tables import write_table
+
+    if wants_sweep(args):  # many runs as tasks: aekit.sweep (issue 8)
+        from aekit.sweep import cli_run
+
+        return cli_run(args)
 
     params = _params(args)
     t0 = time.perf_counter()
