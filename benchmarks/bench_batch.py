@@ -66,9 +66,15 @@ def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="40 files instead of 200 (< 60 s)")
     ap.add_argument("--files", type=int, default=None)
+    ap.add_argument("--replot", action="store_true",
+                    help="redraw docs/bench_batch.png from docs/bench_batch.json, no runs")
     ap.add_argument("--repeats", type=int, default=None,
                     help="alternating 1- and 2-worker runs, best of each (default 2; quick 1)")
     args = ap.parse_args(argv)
+    if args.replot:
+        result = json.loads((DOCS / "bench_batch.json").read_text())
+        _plot(result, DOCS / "bench_batch.png")
+        return result
     n_files = args.files or (40 if args.quick else 200)
     n_noop = 100 if args.quick else 400
     if args.repeats is None:
@@ -86,6 +92,10 @@ def main(argv=None) -> dict:
         t_read, _ = _timed(lambda: [read(str(p)) for p in files])
         kw = {"task": task, "post": post, "window": 1.0, "progress": False}
         _warm(task, str(files[0]))  # first-call imports/JIT out of the timings, here ...
+        # the chain alone, no engine: a plain loop over the files (parts, merge, events and
+        # activity not included), to split process time into chain and engine
+        settings = {"picker": None, "threshold_db": None}
+        t_chain, _ = _timed(lambda: [task(str(p), settings) for p in files])
         # the cluster aekit itself starts for --workers 2 (aekit.batch_exec.dask_client)
         t0 = time.perf_counter()
         with dask_client(2) as client:
@@ -129,6 +139,7 @@ def main(argv=None) -> dict:
             "seconds": {
                 "write_inputs": t_write,
                 "obspy_read_only": t_read,
+                "chain_loop_only": t_chain,
                 "process_workers_1": t1,
                 "process_workers_2": t2,
                 "cluster_startup": t_start,
@@ -143,6 +154,7 @@ def main(argv=None) -> dict:
             "ceiling_seconds": {"sequential": ceil1, "two_workers": ceil2},
             "speedup_2_workers_incl_startup": t1 / t2_incl,
             "process_w1_over_read": t1 / t_read,
+            "engine_share_of_w1": (t1 - t_chain) / t1,
             "identical_tables_1_vs_2_workers": identical,
             "n_hits": s1.n_hits, "n_events": s1.n_events,
             "per_task_overhead_ms": {
@@ -199,31 +211,35 @@ def _plot(r: dict, path: Path) -> None:
 
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.2))
     s = r["seconds"]
-    labels = ["obspy.read only\n(anchor)", "aekit process\n1 worker", "aekit process\n2 workers",
-              "2 workers\n+ cluster start"]
-    vals = [s["obspy_read_only"], s["process_workers_1"], s["process_workers_2"],
-            s["process_workers_2_incl_startup"]]
-    colors = ["0.6", "C0", "C1", "C1"]
+    labels = ["obspy.read\nonly (anchor)", "chain loop\n(no engine)", "process\n1 worker",
+              "process\n2 workers", "2 workers +\ncluster start"]
+    vals = [s["obspy_read_only"], s.get("chain_loop_only", float("nan")),
+            s["process_workers_1"], s["process_workers_2"], s["process_workers_2_incl_startup"]]
+    colors = ["0.6", "0.8", "C0", "C1", "C1"]
     bars = a1.bar(labels, vals, color=colors)
-    bars[3].set_alpha(0.5)
+    bars[4].set_alpha(0.5)
     for b, v in zip(bars, vals, strict=True):
-        a1.text(b.get_x() + b.get_width() / 2, v, f"{v:.1f} s", ha="center", va="bottom")
+        a1.text(b.get_x() + b.get_width() / 2, v, f"{v:.1f} s", ha="center", va="bottom",
+                fontsize=8)
     a1.set_ylabel("wall time, s")
+    a1.tick_params(axis="x", labelsize=8)
     a1.set_title(f"{r['files']['n']} files x {r['files']['channels']} ch, 1 MHz "
                  f"({r['files']['total_mb']:.0f} MB): speed-up {r['speedup_2_workers']:.2f}x\n"
                  f"(fixed CPU work at the same moment: {r['speedup_ceiling_same_moment']:.2f}x; "
                  f"load average {r['load_average_1min_at_start']:.1f} on 2 cores)", fontsize=9)
     o = r["per_task_overhead_ms"]
-    labels2 = ["dask empty task\n(anchor)", "aekit in-process", "aekit on dask\n(2 workers)",
+    labels2 = ["dask empty\ntask (anchor)", "aekit\nin-process", "aekit on dask\n2 workers",
                "aekit resume\ncheck"]
     vals2 = [o["dask_submit_gather_empty_task"], o["aekit_in_process"],
              o["aekit_dask_2_workers"], o["aekit_resume_check"]]
     bars2 = a2.bar(labels2, vals2, color=["0.6", "C0", "C1", "C2"])
     for b, v in zip(bars2, vals2, strict=True):
-        a2.text(b.get_x() + b.get_width() / 2, v, f"{v:.2g} ms", ha="center", va="bottom")
-    a2.set_yscale("log")
-    a2.set_ylabel("overhead per input file, ms (log)")
-    a2.set_title(f"per-task overhead, {o['n_tasks']} no-op inputs", fontsize=9)
+        a2.text(b.get_x() + b.get_width() / 2, v, f"{v:.2g} ms", ha="center", va="bottom",
+                fontsize=8)
+    # the values span less than a factor 10: a linear axis reads better than a log one
+    a2.set_ylabel("overhead per input file, ms")
+    a2.tick_params(axis="x", labelsize=8)
+    a2.set_title(f"per-file overhead of the engine, {o['n_tasks']} no-op inputs", fontsize=9)
     fig.suptitle("aekit batch: timings are ratios measured side by side in one run "
                  "(shared 2-core machine)", fontsize=9)
     fig.tight_layout()
