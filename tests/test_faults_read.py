@@ -346,3 +346,35 @@ def test_cli_bad_file_is_listed_in_failures(tmp_path, corpus, capsys, fmt):
     assert list(fails["file"]) == [str(bad.absolute())]
     assert fails.loc[0, "error_type"] == "InputError" and str(bad) in fails.loc[0, "message"]
     assert len(aekit.read_table(tmp_path / "o" / "hits.parquet")) == 1  # the SAC's hit
+
+
+# corrupt but well-formed SQLite: values no byte fuzzer reaches (found: two escaped as
+# OverflowError / ValueError, three gave a trace with a wrong time or channel)
+@pytest.mark.parametrize(
+    "sql,needle",
+    [
+        ("UPDATE tr_data SET Time = 9000000000000000000", "out of range"),
+        ("UPDATE tr_data SET Chan = 'abc'", "not an integer"),
+        ("UPDATE tr_data SET Chan = 0", "1-based"),
+        ("UPDATE tr_data SET Pretrigger = 1000000000", "Pretrigger"),
+        ("UPDATE tr_data SET Pretrigger = -5", "Pretrigger"),
+        ("UPDATE tr_data SET Samples = -1", "Samples"),
+        ("UPDATE tr_data SET SampleRate = 0", "sampling rate"),
+        ("UPDATE tr_data SET Thr = 1e30", "full scale"),
+        ("UPDATE tr_params SET TR_mV = 0", "TR_mV"),
+        ("UPDATE tr_data SET DataFormat = 7", "decode"),
+        ("UPDATE tr_data SET Data = NULL", "no sample data"),
+        ("UPDATE tr_globalinfo SET Value = 'x' WHERE Key = 'TimeBase'", "TimeBase"),
+        ("DELETE FROM tr_params", "ParamID"),
+    ],
+)
+def test_corrupt_tradb_header_fields(tmp_path, corpus, sql, needle):
+    p = tmp_path / "corrupt.tradb"
+    shutil.copy(corpus["TRADB"], p)
+    con = sqlite3.connect(p)
+    con.execute(sql)
+    con.commit()
+    con.close()
+    with pytest.raises(InputError, match=needle) as e:
+        aekit.read(p)
+    assert str(p) in _one_line(e.value)

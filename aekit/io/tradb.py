@@ -159,6 +159,20 @@ def read_tradb(
         where = f"{path}: record TRAI {trai} (SetID {setid}, channel {chan})"
         if time is None or chan is None or fs is None or nsamp is None:
             raise InputError(f"{where}: missing Time, Chan, SampleRate or Samples")
+        # corrupt headers (found by fuzzing): text, out-of-range or inconsistent fields
+        try:
+            time, chan, fs, nsamp, pretrig = int(time), int(chan), int(fs), int(nsamp), int(
+                pretrig or 0)
+        except (TypeError, ValueError, OverflowError):
+            raise InputError(
+                f"{where}: Time, Chan, SampleRate, Samples or Pretrigger is not an integer"
+            ) from None
+        if chan < 1:
+            raise InputError(f"{where}: channel {chan} is not a 1-based channel number")
+        if nsamp < 0 or not 0 <= pretrig <= nsamp:
+            raise InputError(f"{where}: Pretrigger {pretrig} outside 0..Samples ({nsamp})")
+        if abs(time) > 2**62 // max(1, 1_000_000_000 // timebase + 1):
+            raise InputError(f"{where}: Time {time} ticks is out of range")
         if int(fs) <= 0:
             raise InputError(f"{where}: sampling rate {fs} Hz is not positive")
         if pid is None or int(pid) not in params:
@@ -192,6 +206,11 @@ def read_tradb(
             if thr is not None and adc_uv is not None and adc_uv > 0
             else float("nan")
         )
+        if tr_mv and thr_v > 32768 * float(tr_mv) * 1e-3:
+            raise InputError(
+                f"{where}: threshold {thr_v:.4g} V above the int16 full scale "
+                f"{32768 * float(tr_mv) * 1e-3:.4g} V (corrupt Thr or ADC_µV)"
+            )
         tr = Trace(data=data)
         tr.stats.sampling_rate = float(fs)
         tr.stats.starttime = UTCDateTime(ns=start_ns)
