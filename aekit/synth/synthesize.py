@@ -64,6 +64,7 @@ TRUTH_COLUMNS = (
 _CATALOG_EXTRA = ("eps", "s", "line_id")
 CHUNK_SAMPLES = 1 << 23  # samples rendered at once (~32 MB of float32)
 MAX_RECORD_SAMPLES = 1 << 22
+MAX_TIME_S = 1e9  # catalog times beyond this (31 years) are corrupt; int64 ns ends at 9.2e9 s
 MAX_TRUTH_ROWS = 10_000_000  # ~2 GB of truth table and working arrays
 TAIL_FRACTION_OF_SIGMA = 0.05  # bursts are followed until they fall below 0.05 noise rms
 
@@ -92,6 +93,10 @@ def _load_catalog(catalog: pd.DataFrame | str | os.PathLike[str]) -> tuple[pd.Da
         raise InputError(f"{name}: amp_src must be > 0")
     if (df["time_s"].to_numpy(float) < 0).any():
         raise InputError(f"{name}: time_s must be >= 0 (seconds since the acquisition start)")
+    if (df["time_s"].to_numpy(float) > MAX_TIME_S).any():
+        # int64 ns overflow beyond 9.2e9 s (found by fault tests: an IndexError escaped at
+        # 1e12 s); no loading test lasts decades
+        raise InputError(f"{name}: time_s above {MAX_TIME_S:.0e} s (int64 ns / sample overflow)")
     keep = [c for c in (*CATALOG_REQUIRED, *_CATALOG_EXTRA) if c in df.columns]
     out = df.loc[:, keep].sort_values("time_s", kind="stable", ignore_index=True)
     return out, meta
