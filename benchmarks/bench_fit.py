@@ -130,6 +130,9 @@ def xmin_scan(plan, seed=1):
             "powerlaw_s": float(np.median(t_pl)) if t_pl else None,
             "powerlaw_rmse": float(np.sqrt(np.mean((np.array(est_pl) - a) ** 2)))
             if est_pl else None,
+            # on the replicates both fitted (the fair comparison)
+            "aekit_rmse_same_reps": float(np.sqrt(np.mean((np.array(est_ae[: len(est_pl)])
+                                                           - a) ** 2))) if est_pl else None,
             "speedup": float(np.median(t_pl) / np.median(t_ae[: len(t_pl)])) if t_pl else None,
             "same_xmin_as_powerlaw": same,
         }
@@ -194,10 +197,10 @@ def main(argv=None) -> None:
     t0 = time.time()
     if args.quick:
         fixed = fixed_range([100, 1000], reps=300, pl_reps=20)
-        plan = [(1000, 2.5, 5, 3), (10_000, 2.5, 3, 1), (100_000, 2.5, 1, 0)]
+        plan = [(1000, 2.5, 20, 20), (10_000, 2.5, 3, 1), (100_000, 2.5, 1, 0)]
     else:
         fixed = fixed_range([100, 1000, 10_000], reps=2000, pl_reps=200)
-        plan = [(1000, 2.5, 20, 10), (10_000, 2.5, 10, 3), (10_000, 1.5, 5, 1),
+        plan = [(1000, 2.5, 100, 100), (10_000, 2.5, 10, 5), (10_000, 1.5, 5, 1),
                 (100_000, 2.5, 3, 1), (1_000_000, 2.5, 1, 0)]
     scan = xmin_scan(plan)
     out = {

@@ -13,6 +13,8 @@ from aekit.fit import compare_alternatives, fit_power_law
 from aekit.fit.alternatives import _Cutoff, _Exponential, _Lognormal, _Stretched
 from aekit.fit.core import Law
 
+pytestmark = pytest.mark.filterwarnings("ignore::aekit.fit.FitWarning")
+
 
 @pytest.mark.parametrize("xmax", [50.0, np.inf])
 def test_every_alternative_is_normalised_on_the_range(xmax):

@@ -12,6 +12,8 @@ from aekit.fit import fit_power_law
 from aekit.fit.xmin import scan_xmin
 
 powerlaw = pytest.importorskip("powerlaw")
+# real data sets are often upper-truncated: the fits say so in a FitWarning, not the point here
+pytestmark = pytest.mark.filterwarnings("ignore::aekit.fit.FitWarning")
 DATA = os.path.join(os.path.dirname(powerlaw.__file__), "reference_data")
 
 
