@@ -127,6 +127,38 @@ def headline(obj: Any, path: str = "", out: list | None = None, limit: int = 14)
     return out
 
 
+#: curated headline ratios: (benchmark, JSON path, what it means); missing ones are skipped
+HEADLINES = (
+    ("cdm", "ratio_1e-5[-1].ratio_engine",
+     "records engine vs strain stepping at the unbiased d_eps = 1e-5 (largest N0), x faster"),
+    ("pickers", "speedup_default_vs_obspy_aic_simple",
+     "default picker vs a per-record loop of ObsPy aic_simple, x faster"),
+    ("fit", "xmin_scan[1].speedup", "xmin scan vs powerlaw 2.0 at n = 1e4, x faster"),
+    ("fit", "xmin_scan[3].speedup", "the same at n = 1e5"),
+    ("fit", "fixed_range[0].aekit_rmse_over_crb",
+     "RMSE / Cramer-Rao bound, untruncated fit (1 = efficient)"),
+    ("read", "files.tradb_flac.ratio_aekit_vs_obspy",
+     "checked aekit.read vs obspy.read on a FLAC .tradb (> 1: aekit faster)"),
+    ("read", "files.mseed.ratio_aekit_vs_obspy", "the same on MiniSEED"),
+    ("batch", "process_w1_over_read", "whole aekit process (1 worker) vs reading alone, x slower"),
+    ("batch", "speedup_2_workers", "2 dask workers vs 1 (2 shared cores)"),
+    ("synth", "speed.ratio_vallenae_to_aekit_write_wall",
+     "aekit .tradb writer vs vallenae's, x faster"),
+)
+
+
+def lookup(obj: Any, path: str) -> Any:
+    """Value at ``a.b[0].c`` (negative indices allowed) or None."""
+    import re
+
+    for part in re.findall(r"[^.\[\]]+|\[-?\d+\]", path):
+        try:
+            obj = obj[int(part[1:-1])] if part.startswith("[") else obj[part]
+        except (KeyError, IndexError, TypeError, ValueError):
+            return None
+    return obj
+
+
 def _fmt(v: float) -> str:
     return f"{v:.3g}" if abs(v) < 1e4 else f"{v:.3e}"
 
@@ -199,6 +231,16 @@ def write_report(runs: list[dict[str, Any]] | None = None, quick: bool | None = 
             lines.append(f"| {r['name']} | {r['status']} | {r['wall_s']:.1f} | "
                          f"`{r['command']}` |")
         lines.append("")
+    rows = []
+    for name, path, what in HEADLINES:
+        js = DOCS / f"bench_{name}.json"
+        v = lookup(json.loads(js.read_text()), path) if js.exists() else None
+        if isinstance(v, (int, float)) and not isinstance(v, bool):
+            rows.append(f"| {name} | {what} | {_fmt(float(v))} | `{path}` |")
+    if rows:
+        lines += ["## Headline ratios", "", "Measured side by side in one run; regenerate "
+                  "with `python -m benchmarks NAME` (full mode).", "",
+                  "| benchmark | ratio | value | JSON path |", "|---|---|---|---|", *rows, ""]
     lines += ["## Headline numbers per benchmark", "",
               "Ratios (and speedups) read from each benchmark's JSON; its own page in docs/ "
               "explains the set-up. Charts: log scales where spans are wide, aekit and the "
