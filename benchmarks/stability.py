@@ -413,11 +413,11 @@ def run(quick: bool) -> dict[str, Any]:
     t = {}
     res: dict[str, Any] = {"quick": quick, "versions": versions()}
     t0 = time.perf_counter()
-    res["pickers"] = picker_map(40 if quick else 200)
+    res["pickers"] = picker_map(40 if quick else 150)
     t["pickers"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     res["fit"] = (fit_map(6, ns=(10, 50, 1000), alphas=(0.8, 1.15, 2.5)) if quick
-                  else fit_map(20))
+                  else fit_map(12))
     t["fit"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     res["analytic"] = analytic_map()

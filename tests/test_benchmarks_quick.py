@@ -102,3 +102,10 @@ def test_headline_extraction():
     got = dict(runner.headline(data))
     assert got == {"speedup_2_workers": 1.3, "files.mseed.ratio_aekit_vs_obspy": 0.6,
                    "runs[0].ratio_engine": 300.0}
+
+
+def test_lookup_of_curated_headlines():
+    data = {"a": [{"b": 1.0}, {"b": 2.0}], "c": {"d": 3}}
+    assert runner.lookup(data, "a[-1].b") == 2.0
+    assert runner.lookup(data, "c.d") == 3
+    assert runner.lookup(data, "a[5].b") is None and runner.lookup(data, "x.y") is None
