@@ -11,7 +11,7 @@ in one run on a shared machine, not absolute speeds):
 
     python -m benchmarks.bench_fit [--quick]
 
-writes docs/bench_fit.json and docs/bench_fit.png.
+writes docs/bench_fit.json and docs/bench_fit.png (``--out DIR`` to write elsewhere).
 """
 
 from __future__ import annotations
@@ -193,6 +193,7 @@ def plot(fixed, scan, path):
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="small n and few replicates (< 60 s)")
+    ap.add_argument("--out", type=Path, default=DOCS, help="directory for the JSON and PNG")
     args = ap.parse_args(argv)
     t0 = time.time()
     if args.quick:
@@ -212,11 +213,10 @@ def main(argv=None) -> None:
         "xmin_scan": scan,
         "wall_s": time.time() - t0,
     }
-    DOCS.mkdir(exist_ok=True)
     from aekit.tables import write_json
 
-    write_json(out, DOCS / "bench_fit.json")
-    plot(fixed, scan, DOCS / "bench_fit.png")
+    write_json(out, args.out / "bench_fit.json")
+    plot(fixed, scan, args.out / "bench_fit.png")
     print(json.dumps({"wall_s": out["wall_s"]}))
 
 
