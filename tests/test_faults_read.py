@@ -378,3 +378,49 @@ def test_corrupt_tradb_header_fields(tmp_path, corpus, sql, needle):
     with pytest.raises(InputError, match=needle) as e:
         aekit.read(p)
     assert str(p) in _one_line(e.value)
+
+
+def _read_in_child(path: Path, timeout_s: float = 30.0) -> str:
+    """Outcome of aekit.read(path) in a forked child; "HANG" if it outlives ``timeout_s``."""
+    import multiprocessing as mp
+
+    ctx = mp.get_context("fork")
+    q = ctx.Queue()
+
+    def work():
+        try:
+            aekit.read(path)
+            q.put("read")
+        except Exception as exc:
+            q.put(f"{type(exc).__name__}: {exc}")
+
+    proc = ctx.Process(target=work, daemon=True)
+    proc.start()
+    proc.join(timeout_s)
+    if proc.is_alive():
+        proc.kill()
+        proc.join()
+        return "HANG"
+    return q.get(timeout=5)
+
+
+@pytest.mark.parametrize(
+    "sql,needle",
+    [
+        # a SELECT on this "table" never ends: aekit.read hung forever before the fix
+        ("ALTER TABLE tr_globalinfo RENAME TO gi; CREATE VIEW tr_globalinfo AS WITH RECURSIVE "
+         "c(x) AS (SELECT 1 UNION ALL SELECT x + 1 FROM c) SELECT 'TimeBase' AS Key, x AS Value "
+         "FROM c", "is a view"),
+        ("ALTER TABLE tr_params ADD COLUMN Bomb BLOB GENERATED ALWAYS AS "
+         "(zeroblob(1000000000)) VIRTUAL", "generated"),
+    ],
+)
+def test_crafted_tradb_schema_is_refused_not_run(tmp_path, corpus, sql, needle):
+    p = tmp_path / "crafted.tradb"
+    shutil.copy(corpus["TRADB"], p)
+    con = sqlite3.connect(p)
+    con.executescript(sql)
+    con.commit()
+    con.close()
+    out = _read_in_child(p)
+    assert out.startswith("InputError") and needle in out and str(p) in out, out

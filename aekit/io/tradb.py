@@ -73,6 +73,28 @@ def _query(path: Path, con: sqlite3.Connection, sql: str, args: tuple = ()) -> l
         raise InputError(f"{path}: not a readable Vallen .tradb ({exc})") from exc
 
 
+_TABLES = ("tr_globalinfo", "tr_params", "tr_data")
+
+
+def _check_schema(path: Path, con: sqlite3.Connection) -> None:
+    """Refuse schemas that make a SELECT run code of the file's choosing.
+
+    A view (e.g. an endless recursive CTE named tr_globalinfo) hangs the reader, and a
+    generated column (randomblob(1e9)) fills memory: found by crafting files, both refused.
+    """
+    kinds = dict(_query(path, con, "SELECT name, type FROM sqlite_master WHERE name IN "
+                        f"({','.join('?' * len(_TABLES))})", _TABLES))
+    for name in _TABLES:
+        if kinds.get(name) != "table":
+            what = f"is a {kinds[name]}" if name in kinds else "is missing"
+            raise InputError(f"{path}: not a readable Vallen .tradb ({name} {what}, "
+                             "expected a table)")
+        cols = _query(path, con, f"PRAGMA table_xinfo({name})")
+        if any(c[-1] in (2, 3) for c in cols):  # hidden = 2/3: generated column
+            raise InputError(f"{path}: not a readable Vallen .tradb ({name} has generated "
+                             "columns; refused)")
+
+
 def _ns(ticks: int, per_second: int) -> int:
     """Round ticks / per_second seconds to integer nanoseconds (exact integer arithmetic)."""
     num = int(ticks) * 1_000_000_000
@@ -132,6 +154,7 @@ def read_tradb(
     except sqlite3.Error as exc:
         raise InputError(f"{path}: cannot open as SQLite ({exc})") from exc
     try:
+        _check_schema(path, con)
         info = dict(_query(path, con, "SELECT Key, Value FROM tr_globalinfo"))
         try:
             timebase = int(info.get("TimeBase", 10_000_000))
