@@ -34,7 +34,7 @@ def ks_rows(law: Law, alpha: np.ndarray, y: np.ndarray) -> np.ndarray:
     if not law.discrete:
         f = _laws.cont_cdf(a - 1.0, np.log(y / law.xmin), law.L)
         return np.maximum(np.max((i + 1) / m - f, axis=1), np.max(f - i / m, axis=1))
-    if law.truncated and law.xmax - law.xmin < 20_000:
+    if law.truncated and B * (law.xmax - law.xmin) < 5_000_000:
         k = np.arange(law.xmin, law.xmax + 1.0)
         logp = -a * np.log(k / law.xmin)[None, :]
         pmf = np.exp(logp - logp.max(axis=1, keepdims=True))

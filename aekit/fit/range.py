@@ -5,7 +5,8 @@ to integers for discrete data). Pairs are tried from the widest ``ln(xmax/xmin)`
 more data first); for each the truncated law is fitted, its KS distance taken, and a Monte
 Carlo p-value computed from ``n_sims`` samples of the fitted law *with alpha refitted in each*
 (vectorised). The first pair with ``p >= p_threshold`` wins. Replicates run in batches and a
-pair is abandoned as soon as it can no longer reach the threshold, so rejections are cheap.
+pair is abandoned as soon as it can no longer reach the threshold, and pairs whose Kolmogorov
+p-value is below 1 % of the threshold are rejected without simulation, so rejections are cheap.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy import stats
 
 from aekit.errors import FitError
 from aekit.fit.bootstrap import Progress, ks_rows
@@ -87,6 +89,11 @@ def widest_range(
         alpha = float(law.solve(np.array(np.log(tail / lo).mean())))
         ks = ks_distance(law, alpha, tail)
         tested += 1
+        # Pre-screen: with a fitted exponent the null KS distance is stochastically smaller
+        # than Kolmogorov's (Lilliefors), so a Kolmogorov p far below the threshold means
+        # the Monte Carlo p is below it too; a 100x margin keeps the shortcut safe.
+        if stats.kstwo.sf(ks, tail.size) < 0.01 * p_threshold:
+            continue
         p = mc_pvalue(law, alpha, tail.size, ks, n_sims, p_threshold, rng)
         if p >= p_threshold:
             return RangeChoice(lo, hi, alpha, p, ks, int(tail.size), tested)
