@@ -131,3 +131,13 @@ def test_alpha_above_3_not_clamped(alpha, xmax):
         fit = fit_power_law(x, xmin=1.0, xmax=None if np.isinf(xmax) else xmax)
     assert abs(fit.alpha - alpha) < 4 * fit.sigma
     assert fit.alpha > 3.2
+
+
+@pytest.mark.parametrize(
+    ("discrete", "xmax", "alpha", "n"),
+    [(False, np.inf, 2.5, 5), (False, 100.0, 1.15, 20), (True, np.inf, 2.5, 10)],
+)
+def test_small_n_coverage(discrete, xmax, alpha, n):
+    """Exact Gamma interval at n = 5; profile likelihood still holds at n = 10-20
+    (at n = 10 on a bounded range it drops to ~0.65, see docs/fitting.md)."""
+    assert abs(_coverage(Law(discrete, 1.0, xmax), alpha, n, seed=n) - 0.68) <= 0.04

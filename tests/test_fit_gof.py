@@ -136,3 +136,15 @@ def test_cli_one_line_error_in_a_subprocess(tmp_path):
                           "--xmin", "none"], capture_output=True, text=True, timeout=120)
     assert out.returncode == 2 and "Traceback" not in out.stderr
     assert len(out.stderr.strip().splitlines()) == 1 and "equal" in out.stderr
+
+
+def test_deluca_corral_discrete_sizes():
+    """1/s on 1..1000 plus a sparse far tail: the range stops near 1000, alpha ~ 1."""
+    from aekit.fit._laws import disc_sample
+
+    rng = np.random.default_rng(12)
+    s = np.concatenate([disc_sample(1.0, 1.0, 1000.0, 3000, rng), rng.integers(1000, 10**5, 30)])
+    fit = fit_power_law(s, discrete=True, xmax="auto", seed=1)
+    assert fit.xmin <= 5 and 500 <= fit.xmax <= 1000  # the widest grid range that passes
+    assert np.log10(fit.xmax / fit.xmin) >= 2.0
+    assert abs(fit.alpha - 1.0) < 4 * fit.sigma
