@@ -120,3 +120,37 @@ def test_cli_usage_errors_are_one_line_exit_2(recs, tmp_path, monkeypatch, capsy
     code = main(["process", str(recs), "-o", str(tmp_path / "o")])
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and "AEKIT_PROCESS_TASK" in err[0]
+
+
+@pytest.mark.slow
+def test_cli_with_workers_killed_mid_batch_leaves_no_process_and_resumes(
+    recs, reference, tmp_path
+):
+    psutil = pytest.importorskip("psutil")
+    pytest.importorskip("distributed")
+    out = tmp_path / "out"
+    parts = out / "parts"
+    proc = subprocess.Popen([*_cli(recs, "-o", out), "--workers", "2"], env=_env(delay="0.3"),
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    try:
+        deadline = time.monotonic() + 90
+        while time.monotonic() < deadline and proc.poll() is None:
+            if parts.is_dir() and len(list(parts.glob("*.parquet"))) >= 2:
+                break
+            time.sleep(0.01)
+        children = psutil.Process(proc.pid).children(recursive=True)
+        os.kill(proc.pid, signal.SIGKILL)
+    finally:
+        proc.wait(timeout=30)
+    assert len(children) >= 2  # the two worker processes (and multiprocessing's helpers)
+    # the workers notice their parent's death and exit: nothing is left running
+    _, alive = psutil.wait_procs(children, timeout=30)
+    for p in alive:  # pragma: no cover - only if the test fails
+        p.kill()
+    assert not alive
+    assert len(list(parts.glob("*.parquet"))) < N_FILES
+    again = subprocess.run(_cli(recs, "-o", out), env=_env(delay="0"), capture_output=True,
+                           text=True, timeout=120)
+    assert again.returncode == 0, again.stderr
+    for name in OUTPUTS:
+        assert (out / name).read_bytes() == (reference / name).read_bytes(), name
