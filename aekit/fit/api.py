@@ -180,8 +180,9 @@ def fit_power_law(
             )
         if alpha < 1.5:
             notes.append(
-                f"alpha = {alpha:.3f} is close to 1, where an untruncated law cannot hold; "
-                "exponent-1 data fitted without xmax give 1.4-2.0: use a truncated fit"
+                f"alpha = {alpha:.3f} is close to 1, where an untruncated law is barely "
+                "normalisable and exponent-1 data fitted without xmax come out at 1.4-2.0: "
+                "consider a truncated fit"
             )
 
     if bootstrap and xmin_mode != "dc":
