@@ -123,6 +123,11 @@ class ProcessSummary:
 # --------------------------------------------------------------------------- inputs
 
 
+def _abs(p: Path) -> Path:
+    """Absolute and normalised ("a/../b" -> "b"), symlinks kept: the input's identity."""
+    return Path(os.path.abspath(p))
+
+
 def expand_inputs(inputs: str | os.PathLike[str] | Iterable[str | os.PathLike[str]]) -> list[Path]:
     """Absolute, de-duplicated, sorted list of recorder files from files and directories.
 
@@ -145,9 +150,9 @@ def expand_inputs(inputs: str | os.PathLike[str] | Iterable[str | os.PathLike[st
             ]
             if not hits:
                 raise InputError(f"{p}: directory holds no recorder files")
-            found.update(q.absolute() for q in hits)
+            found.update(_abs(q) for q in hits)
         elif p.exists():
-            found.add(p.absolute())
+            found.add(_abs(p))
         else:
             raise InputError(f"{p}: no such file or directory")
     if not found:
@@ -460,7 +465,7 @@ def process(
             "settings": meta["settings"],
             "run_t0_ns": run_t0_ns,
             "backend": executor.backend,
-            "workers": executor.workers,
+            "workers": executor.cluster_workers or executor.workers,
             "versions": vers,
             "counts": {"files": len(files), "failed": len(failed), "resumed": n_resumed,
                        "hits": len(hits), "events": len(events), "windows": len(activity)},

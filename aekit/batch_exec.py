@@ -155,6 +155,7 @@ class Executor:
         self.progress = progress
         self.backend = "dask" if wants_dask(self.workers, scheduler, scheduler_file) else "local"
         self.dask_version: str | None = None
+        self.cluster_workers: int | None = None  # workers of the dask cluster when used
 
     def run(
         self,
@@ -186,6 +187,7 @@ class Executor:
         out: list[Any] = []
         quarantine: list[Any] = []
         with dask_client(self.workers, self.scheduler, self.scheduler_file) as client:
+            self.cluster_workers = len(client.scheduler_info().get("workers", {}))
             pending: dict[Any, list[Any]] = {}
             for group in groups:
                 fut = client.submit(fn, list(group), pure=False)

@@ -428,7 +428,7 @@ def run_sweep(
             "method": method,
             "seed": str(root.entropy),
             "backend": executor.backend,
-            "workers": executor.workers,
+            "workers": executor.cluster_workers or executor.workers,
             "versions": vers,
             "counts": {"runs": len(specs), "failed": n_failed, "resumed": n_resumed},
             "outputs": outputs,

@@ -181,7 +181,7 @@ def test_expand_inputs(recs, tmp_path):
     (d / ".hidden").mkdir()
     for p in (d / "b.mseed", d / "sub" / "a.tradb", d / ".hidden" / "c.mseed", d / "n.txt~"):
         p.write_text("x")
-    got = expand_inputs([d, d / "b.mseed"])
+    got = expand_inputs([d, d / "b.mseed", d / "sub" / ".." / "b.mseed"])
     assert got == [d.absolute() / "b.mseed", d.absolute() / "sub" / "a.tradb"]
     with pytest.raises(InputError, match="no such file"):
         expand_inputs([tmp_path / "missing.mseed"])

@@ -7,6 +7,7 @@ the batch completes); a sweep gives the same catalogs and summary as in-process.
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import sys
@@ -82,6 +83,8 @@ def test_two_workers_give_the_in_process_tables(cluster, recs, reference, tmp_pa
     summary = _run(recs, tmp_path, scheduler=cluster)
     assert summary.backend == "dask" and summary.n_failed == 0
     _same(tmp_path, reference)
+    info = json.loads((tmp_path / "summary.json").read_text())
+    assert info["workers"] == 2 and info["backend"] == "dask" and "distributed" in info["versions"]
     # through the address too (a fresh client is opened and closed by process), resuming
     addr = cluster.scheduler.address
     again = _run(recs, tmp_path, scheduler=addr)
