@@ -45,7 +45,7 @@ from aekit.batch_parts import (
     part_path,
     write_part,
 )
-from aekit.errors import InputError, NotAvailableError, ParameterError
+from aekit.errors import InputError, NotAvailableError, OutputError, ParameterError
 from aekit.tables import versions, write_json, write_table
 
 __all__ = ["FAILURE_COLUMNS", "ProcessSummary", "detect_file", "expand_inputs", "process"]
@@ -395,7 +395,10 @@ def process(
             continue
         specs.append({"file": str(f), "key": key, "part": str(part_path(parts_dir, key)),
                       "size": size, "settings": settings, "task": task, "retries": int(retries)})
-    parts_dir.mkdir(parents=True, exist_ok=True)
+    try:
+        parts_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(f"{parts_dir}: cannot create output directory ({exc.strerror})") from exc
     todo = []
     for s in specs:
         if part_is_valid(s["part"], s["key"]):  # resume: complete part of this very input

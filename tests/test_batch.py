@@ -190,6 +190,15 @@ def test_expand_inputs(recs, tmp_path):
         expand_inputs(tmp_path / "empty")
 
 
+def test_unwritable_outdir_is_an_output_error(recs, tmp_path):
+    from aekit.errors import OutputError
+
+    blocker = tmp_path / "file"
+    blocker.write_text("a file where OUTDIR should be")
+    with pytest.raises(OutputError, match="parts"):
+        _run(recs, blocker)
+
+
 def test_bad_parameters(recs, tmp_path):
     with pytest.raises(ParameterError, match="window"):
         _run(recs, tmp_path, window=0.0)
