@@ -368,6 +368,8 @@ def process(
         An input path does not exist or a directory holds no recorder files.
     ParameterError
         Invalid window or retries, or dask is needed but not installed (extra ``dist``).
+    OutputError
+        ``out_dir`` cannot be created or written.
     """
     t_start = time.perf_counter()
     if not (isinstance(window, (int, float)) and window > 0 and math.isfinite(window)):

@@ -28,6 +28,7 @@ from aekit.batch_testing import (  # noqa: E402
     threshold_hits,
     write_mseed_files,
 )
+from aekit.errors import ParameterError  # noqa: E402
 
 # the crash task below lives in this test module: ship it by value to the workers
 cloudpickle.register_pickle_by_value(sys.modules[__name__])
@@ -90,6 +91,22 @@ def test_two_workers_give_the_in_process_tables(cluster, recs, reference, tmp_pa
     again = _run(recs, tmp_path, scheduler=addr)
     assert again.backend == "dask" and again.n_resumed == N_FILES
     _same(tmp_path, reference)
+
+
+def test_scheduler_file_and_environment_variable(cluster, recs, reference, tmp_path,
+                                                 monkeypatch):
+    addr = cluster.scheduler.address
+    sf = tmp_path / "scheduler.json"
+    sf.write_text(json.dumps({"type": "Scheduler", "address": addr}))
+    out = tmp_path / "o"
+    a = _run(recs[:4], out, scheduler_file=sf)
+    assert a.backend == "dask" and a.n_failed == 0
+    monkeypatch.setenv("DASK_SCHEDULER_ADDRESS", addr)
+    b = _run(recs[:4], tmp_path / "e")
+    assert b.backend == "dask" and b.n_hits == a.n_hits
+    _same(out, tmp_path / "e")
+    with pytest.raises(ParameterError, match="scheduler"):
+        _run(recs[:1], tmp_path / "x", scheduler="tcp://127.0.0.1:9", scheduler_file=sf)
 
 
 def test_killed_worker_mid_batch_gives_the_same_tables(cluster, recs, reference, tmp_path):
