@@ -12,6 +12,7 @@ key-value metadata under the key ``aekit``; :func:`read_table` returns it in
 from __future__ import annotations
 
 import contextlib
+import functools
 import json
 import os
 import tempfile
@@ -36,17 +37,37 @@ METADATA_KEY = b"aekit"
 _FORMATS = {".parquet": "parquet", ".pq": "parquet", ".csv": "csv"}
 
 
-def versions() -> dict[str, str]:
-    """Versions of the libraries that shape results (recorded in every table's metadata)."""
+@functools.lru_cache(maxsize=1)
+def _versions() -> tuple[tuple[str, str], ...]:
     from importlib import metadata
 
-    out: dict[str, str] = {}
+    out = []
     for name in ("aekit", "numpy", "scipy", "pandas", "pyarrow", "obspy", "powerlaw", "vallenae"):
         try:
-            out[name] = metadata.version(name)
+            out.append((name, metadata.version(name)))
         except metadata.PackageNotFoundError:
             continue
-    return out
+    return tuple(out)
+
+
+def versions() -> dict[str, str]:
+    """Versions of the libraries that shape results (recorded in every table's metadata).
+
+    Looked up once per process (importlib.metadata costs ~25 ms per call).
+    """
+    return dict(_versions())
+
+
+def _umask() -> int:
+    # os.umask can only be read by setting it: do it once, at first use, not on every write
+    global _UMASK
+    if _UMASK is None:
+        _UMASK = os.umask(0o022)
+        os.umask(_UMASK)
+    return _UMASK
+
+
+_UMASK: int | None = None
 
 
 @contextlib.contextmanager
@@ -65,6 +86,8 @@ def atomic_path(target: str | os.PathLike[str]) -> Iterator[Path]:
     fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=parent)
     os.close(fd)
     tmp_path = Path(tmp)
+    # mkstemp creates 0600; give the result the mode an ordinary open() would (0666 & ~umask)
+    os.chmod(tmp_path, 0o666 & ~_umask())
     try:
         yield tmp_path
         os.replace(tmp_path, target)

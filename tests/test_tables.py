@@ -103,7 +103,7 @@ def test_bad_files(tmp_path, content, match):
 
 def test_missing_columns_named(tmp_path):
     path = write_table(pd.DataFrame({"a": [1]}), tmp_path / "t.parquet")
-    with pytest.raises(InputError, match="missing column.*amplitude_v"):
+    with pytest.raises(InputError, match=r"missing column.*amplitude_v"):
         read_table(path, columns=["a", "amplitude_v"])
 
 
@@ -116,3 +116,17 @@ def test_directory_is_not_a_table(tmp_path):
     os.mkdir(tmp_path / "d.parquet")
     with pytest.raises(InputError, match="directory"):
         read_table(tmp_path / "d.parquet")
+
+
+def test_written_files_get_the_umask_mode_not_0600(tmp_path):
+    import aekit.tables
+
+    old = os.umask(0o022)
+    aekit.tables._UMASK = None
+    try:
+        path = write_table(pd.DataFrame({"a": [1]}), tmp_path / "t.parquet")
+        js = write_json({"a": 1}, tmp_path / "t.json")
+    finally:
+        os.umask(old)
+    assert path.stat().st_mode & 0o777 == 0o644
+    assert js.stat().st_mode & 0o777 == 0o644
