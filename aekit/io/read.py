@@ -168,10 +168,14 @@ def _check_complete(st: Stream, path: Path, name: str) -> None:
 
 def _child_read(path: str, name: str, kw: dict[str, Any], conn: Any) -> None:
     """In the child: read, then send plain headers (JSON) and samples (.npy, no pickle)."""
+    import faulthandler
     import io
     import json
 
     import obspy
+
+    # a crash here is expected on corrupt files and reported by the parent: no stack dump
+    faulthandler.disable()
 
     try:
         with warnings.catch_warnings():
