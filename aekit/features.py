@@ -304,7 +304,10 @@ def signal_bounds(
 
 
 def peak(
-    x: np.ndarray, spans: HitSpans, pdt_samples: float = np.inf
+    x: np.ndarray,
+    spans: HitSpans,
+    pdt_samples: float = np.inf,
+    group: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Peak sample index and peak amplitude ``|v|`` (volts) of each hit.
 
@@ -312,6 +315,11 @@ def peak(
     maximum that is not exceeded within PDT; ties resolve to the earliest sample. Windows
     without a hit give index -1 and NaN. Only exceedances can be new maxima (the first sample
     of a hit already reaches the threshold), so the search runs over ``spans.ex``.
+
+    ``group`` (one non-decreasing label per window, e.g. the trace of each hit when the hits of
+    several traces are measured in one call): the hits of each group are keyed and scanned as
+    if that group were measured alone, so batching gives bit-identical results to one call per
+    group (the scaled key below rounds with the largest ``|v|`` and hit number of the call).
     """
     n_w = len(spans.first)
     index = np.full(n_w, -1, dtype=np.int64)
@@ -319,11 +327,22 @@ def peak(
     if len(spans.n_ex) == 0:
         return index, value
     ex, a, h = spans.ex, spans.a, spans.h
-    scale = float(a.max()) or 1.0
     # segmented running maximum: hit h lives in [2h, 2h+1] after scaling, so the maximum never
     # leaks across hits (relative resolution ~ 2 n_hits * 1e-16, far below any ADC step)
-    v = a / scale + 2.0 * h
-    run = np.maximum.accumulate(v)
+    if group is None:
+        scale = float(a.max()) or 1.0
+        v = a / scale + 2.0 * h
+        run = np.maximum.accumulate(v)
+    else:
+        g = np.asarray(group)[np.flatnonzero(spans.valid)][h]
+        cuts = np.flatnonzero(g[1:] != g[:-1]) + 1
+        v = np.empty(len(a))
+        run = np.empty(len(a))
+        # a loop over groups (traces), not over hits or samples
+        for b0, b1 in zip(np.r_[0, cuts], np.r_[cuts, len(a)], strict=True):
+            scale = float(a[b0:b1].max()) or 1.0
+            v[b0:b1] = a[b0:b1] / scale + 2.0 * (h[b0:b1] - h[b0])
+            run[b0:b1] = np.maximum.accumulate(v[b0:b1])
     new = np.empty(len(v), dtype=bool)
     new[0] = True
     new[1:] = v[1:] > run[:-1]  # strictly larger: earliest sample wins ties

@@ -30,7 +30,25 @@ import numpy as np
 import pandas as pd
 
 from aekit.errors import InputError, ParameterError
-from aekit.features import noise_window_stop, rms_v, segment_features, snr_db
+from aekit.features import (
+    _CHUNK,
+    HitSpans,
+    _ranges,
+    _seg_sum,
+    amplitude_db,
+    clipped,
+    counts,
+    duration_s,
+    energy_eu,
+    interpolated_peak,
+    noise_window_stop,
+    peak,
+    rise_time_s,
+    rms_v,
+    segment_features,
+    signal_strength_vs,
+    snr_db,
+)
 
 __all__ = ["HIT_COLUMNS", "detect_hits", "hit_chain"]
 
@@ -111,8 +129,35 @@ def _threshold(
 
 def _mad_sigma(x: np.ndarray, axis: int | None = None) -> np.ndarray:
     """Gaussian-consistent robust sigma: 1.4826 x median absolute deviation."""
+    if axis is None:
+        return 1.4826 * _median_inplace(_abs_dev(x))
     med = np.median(x, axis=axis, keepdims=True)
     return 1.4826 * np.median(np.abs(x - med), axis=axis)
+
+
+def _median_inplace(p: np.ndarray) -> float:
+    """``np.median`` of a finite 1-D float64 array, reordering ``p`` in place.
+
+    One single-kth partition (np.median partitions for the two middle ranks plus a NaN
+    check: ~5x slower on 1e5 samples); the lower middle of an even count is the maximum
+    of the left part. Same value as np.median bit for bit: (a + b) / 2 is its mean of two.
+    """
+    n = len(p)
+    k = n // 2
+    p.partition(k)
+    hi = float(p[k])
+    if n % 2:
+        return hi
+    return (float(p[:k].max()) + hi) / 2.0
+
+
+def _abs_dev(x: np.ndarray) -> np.ndarray:
+    """``|x - median(x)|`` as a new array (x untouched), one partition and no extra copy."""
+    p = np.array(x, dtype=np.float64, copy=True)
+    med = _median_inplace(p)
+    # the median is order-free: the deviations of the reordered copy have the same median
+    np.subtract(p, med, out=p)
+    return np.abs(p, out=p)
 
 
 def _noise_sigma(x: np.ndarray, pretrigger: int, triggered: bool) -> float:
@@ -207,11 +252,30 @@ def hit_chain(pos: np.ndarray, hdt: float, lockout: float) -> tuple[np.ndarray, 
     return first, run_last[runs]
 
 
-def _continuous_hits(
-    x: np.ndarray,
+def _hits_of_trace(
+    x: np.ndarray, thr: float, hdt: float, lockout: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Exceedance positions of one trace and, per hit, its first/last index into them."""
+    pos = np.flatnonzero(np.abs(x) >= thr)
+    j0, j1 = hit_chain(pos, hdt, lockout)
+    return pos, j0, j1, pos[j0]
+
+
+def _chunk_groups(lengths: np.ndarray) -> np.ndarray:
+    """Block label per hit as :func:`aekit.features.segment_features` splits one trace's hits.
+
+    The peak key depends on the call it is computed in (see :func:`aekit.features.peak`):
+    labelling the blocks keeps the batched result identical to one call per trace.
+    """
+    if int(lengths.sum()) > 2 * _CHUNK and len(lengths) > 1:
+        block = np.cumsum(lengths) // _CHUNK
+        return np.r_[0, np.cumsum(np.diff(block) != 0)]
+    return np.zeros(len(lengths), np.int64)
+
+
+def _continuous_batch(
+    items: list[tuple[np.ndarray, dict[str, Any], float, float | None]],
     fs: float,
-    thr: float,
-    meta: dict[str, Any],
     *,
     hdt: float,
     pdt: float,
@@ -221,48 +285,133 @@ def _continuous_hits(
     pick_window: int,
     noise_n: int,
     interpolate: bool,
-    clip_v: float | None,
 ) -> dict[str, np.ndarray]:
-    pos = np.flatnonzero(np.abs(x) >= thr)
-    j0, j1 = hit_chain(pos, hdt, hdt + hlt)
-    first, last = pos[j0], pos[j1]
-    f = segment_features(
-        x,
-        fs,
-        thr,
-        first,
-        last + 1,
-        hdt_samples=hdt,
-        pdt_samples=pdt,
-        interpolate=interpolate,
-        clip_v=clip_v,
-    )
-    n = len(first)
-    onset = first.astype(float)
-    quality = np.full(n, np.nan)
-    used = np.full(n, _FALLBACK, dtype=object)
+    """Hits of several continuous traces of one sampling rate, measured in one pass.
+
+    Per trace only the exceedance search and the hit chain run (a loop over traces, not hits);
+    the samples of all hits, all pick windows and all noise windows are gathered into compact
+    arrays, so the features take one call and the picker one 2-D call for all traces. Every
+    per-hit reduction sees the same samples in the same order as one call per trace, so the
+    result is identical to it (tests/test_hits_speed_equivalence.py).
+    """
     half = pick_window // 2
-    lo = first - half
-    inside = (lo >= 0) & (lo + pick_window <= len(x))
+    hit_x, ex_c, n_ex, first_c, last_c, grp = [], [], [], [], [], []
+    first_t, last_t, tr_of, rows, row_hit, clips = [], [], [], [], [], []
+    off = 0  # offset of the next trace's hit samples in the compact array
+    nh = 0  # hits so far
+    ng = 0  # peak groups so far
+    for t, (x, _meta_t, thr, clip) in enumerate(items):
+        pos, j0, j1, first = _hits_of_trace(x, thr, hdt, hdt + hlt)
+        last = pos[j1]
+        n = last - first + 1
+        rng_i = _ranges(first, last + 1)
+        hit_x.append(x[rng_i])
+        start_c = off + np.cumsum(n) - n
+        cnt = j1 - j0 + 1
+        hid = np.repeat(np.arange(len(first)), cnt)
+        ex_c.append(pos[_ranges(j0, j1 + 1)] - first[hid] + start_c[hid])
+        n_ex.append(cnt)
+        first_c.append(start_c)
+        last_c.append(start_c + n - 1)
+        g = _chunk_groups(n)
+        grp.append(g + ng)
+        ng += int(g[-1]) + 1 if len(g) else 0
+        first_t.append(first)
+        last_t.append(last)
+        tr_of.append(np.full(len(first), t, np.int64))
+        clips.append(np.full(len(first), np.nan if clip is None else float(clip)))
+        if picker != _FALLBACK:
+            lo = first - half
+            inside = np.flatnonzero((lo >= 0) & (lo + pick_window <= len(x)))
+            # every window holds the same number of samples: all traces in one 2-D block
+            rows.append(x[lo[inside, None] + np.arange(pick_window)[None, :]])
+            row_hit.append(inside + nh)
+        off += int(n.sum())
+        nh += len(first)
+    xc = np.concatenate(hit_x)
+    first = np.concatenate(first_t)
+    last = np.concatenate(last_t)
+    fc, lc = np.concatenate(first_c), np.concatenate(last_c)
+    tr = np.concatenate(tr_of)
+    thr_h = np.array([it[2] for it in items], float)[tr]
+    ex = np.concatenate(ex_c)
+    counts_h = np.concatenate(n_ex)
+    h = np.repeat(np.arange(nh), counts_h)
+    spans = HitSpans(fc, lc, ex, counts_h, thr_h, h, np.abs(xc[ex]))
+    groups = np.concatenate(grp)
+    pk_c, pk_v = peak(xc, spans, pdt, group=groups)
+    sampled = pk_v
+    if interpolate:
+        # one call per trace (and block): the BLAS product rounds differently with the
+        # number of rows (1 ulp), and a trace's result must not depend on its neighbours
+        pk_v = pk_v.copy()
+        cuts = np.flatnonzero(np.diff(groups)) + 1
+        for sl in np.split(np.arange(nh), cuts):
+            pk_v[sl] = interpolated_peak(xc, pk_c[sl], fc[sl], lc[sl])
+    clip_h = np.concatenate(clips)
+    has_clip = np.isfinite(clip_h)
+    if has_clip.all():
+        clip_flag = clipped(xc, spans, sampled, clip_h)
+    elif not has_clip.any():
+        clip_flag = clipped(xc, spans, sampled, None)
+    else:  # traces with and without a full scale: each hit by its own trace's rule
+        clip_flag = np.where(has_clip, clipped(xc, spans, sampled, np.where(has_clip, clip_h, 1)),
+                             clipped(xc, spans, sampled, None))
+    f: dict[str, np.ndarray] = {
+        "first": first,
+        "last": last,
+        "peak": pk_c - fc + first,
+        "amplitude_v": pk_v,
+        "amplitude_db": amplitude_db(pk_v),
+        "energy_eu": energy_eu(xc, fs, fc, lc),
+        "signal_strength_vs": signal_strength_vs(xc, fs, fc, lc),
+        "duration_s": duration_s(first, last, fs),
+        "rise_time_s": rise_time_s(fc, pk_c, fs),
+        "counts": counts(xc, spans),
+        "clipped": clip_flag,
+    }
+    onset = first.astype(float)
+    quality = np.full(nh, np.nan)
+    used = np.full(nh, _FALLBACK, dtype=object)
     if picker != _FALLBACK:
-        # every window holds the same number of samples: pick them as one 2-D block
-        rows = lo[inside, None] + np.arange(pick_window)[None, :]
-        on, q = _pick(x[rows], fs, picker, options)
+        on, q = _pick(np.concatenate(rows), fs, picker, options)
         good = np.isfinite(on)
-        idx = np.flatnonzero(inside)[good]
-        onset[idx] = lo[idx] + on[good]
+        idx = np.concatenate(row_hit)[good]
+        onset[idx] = (first[idx] - half) + on[good]
         quality[idx] = q[good]
         used[idx] = picker
     # pretrigger-like noise window: noise_n samples before the onset, after the previous hit
-    prev_end = np.concatenate([[-1], last[:-1]]) + 1
-    stop = np.maximum(np.floor(onset).astype(np.int64), 0)
-    start = np.maximum(stop - noise_n, prev_end)
-    f["rms_noise_v"] = rms_v(x, start, stop)
-    f["snr_db"] = snr_db(f["amplitude_v"], f["rms_noise_v"])
+    noise_x, noise_n_ok, noise_ok = [], [], []
+    stop_all = np.maximum(np.floor(onset).astype(np.int64), 0)
+    for t, (x, _meta_t, _thr, _clip) in enumerate(items):
+        sel = tr == t
+        lt = last[sel]
+        prev_end = np.concatenate([[-1], lt[:-1]]) + 1
+        stop = stop_all[sel]
+        start = np.maximum(stop - noise_n, prev_end)
+        # as rms_v: windows clipped into the trace, fewer than 8 samples give NaN
+        s0, s1 = np.maximum(start, 0), np.minimum(stop, len(x))
+        nn = np.maximum(s1 - s0, 0)
+        ok = nn >= 8
+        noise_x.append(x[_ranges(s0[ok], s1[ok])])
+        noise_n_ok.append(nn[ok])
+        noise_ok.append(ok)
+    ok = np.concatenate(noise_ok)
+    nn = np.concatenate(noise_n_ok)
+    rms = np.full(nh, np.nan)
+    rms[ok] = np.sqrt(_seg_sum(np.square(np.concatenate(noise_x)), nn) / nn)
+    f["rms_noise_v"] = rms
+    f["snr_db"] = snr_db(f["amplitude_v"], rms)
     f["onset_sample"] = onset
     f["pick_quality"] = quality
     f["picker"] = used
-    f["record"] = np.full(n, meta["record"], np.int64)
+    metas = [it[1] for it in items]
+    f["record"] = np.array([m["record"] for m in metas], np.int64)[tr]
+    f["file"] = np.array([m["file"] for m in metas], dtype=object)[tr]
+    f["channel"] = np.array([m["channel"] for m in metas], np.int64)[tr]
+    f["threshold_v"] = thr_h
+    f["start_ns"] = np.array([m["start_ns"] for m in metas], np.int64)[tr]
+    f["fs"] = np.full(nh, fs)
     return f
 
 
@@ -404,8 +553,31 @@ def detect_hits(
     metas = [_meta(tr, i) for i, tr in enumerate(stream)]
     if run_t0_ns is None:
         run_t0_ns = min((m["t0_ns"] for m in metas), default=0)
-    parts: list[pd.DataFrame] = []
+    parts: list[dict[str, np.ndarray]] = []
     triggered: dict[float, list[tuple[np.ndarray, dict[str, Any], float]]] = {}
+    # consecutive continuous traces of one sampling rate are measured together (trace order,
+    # hence the row order before the final sort, is kept)
+    batch: list[tuple[np.ndarray, dict[str, Any], float, float | None]] = []
+    batch_fs = 0.0
+
+    def flush() -> None:
+        if batch:
+            parts.append(
+                _continuous_batch(
+                    batch,
+                    batch_fs,
+                    hdt=hdt_s * batch_fs,
+                    pdt=np.inf if pdt_s is None else pdt_s * batch_fs,
+                    hlt=hlt_s * batch_fs,
+                    picker=name,
+                    options=options,
+                    pick_window=max(round(pick_window_s * batch_fs), 16),
+                    noise_n=max(round(noise_s * batch_fs), 8),
+                    interpolate=interpolate,
+                )
+            )
+            batch.clear()
+
     for tr, meta in zip(stream, metas, strict=True):
         fs = float(tr.stats.sampling_rate)
         if not fs > 0:
@@ -413,7 +585,10 @@ def detect_hits(
         x = np.asarray(tr.data, dtype=np.float64)
         if len(x) == 0:
             continue
-        if not np.isfinite(x).all():
+        # a finite sum proves every sample finite (NaN and inf propagate): one cheap pass
+        with np.errstate(over="ignore", invalid="ignore"):
+            all_finite = bool(np.isfinite(np.add.reduce(x))) or bool(np.isfinite(x).all())
+        if not all_finite:
             bad = int(np.flatnonzero(~np.isfinite(x))[0])
             raise InputError(
                 f"{meta['file'] or tr.id}: channel {meta['channel']} record {meta['record']}: "
@@ -433,28 +608,11 @@ def detect_hits(
             continue
         if meta["layout"] != "continuous":
             raise InputError(f"{meta['file'] or tr.id}: unknown layout {meta['layout']!r}")
-        f = _continuous_hits(
-            x,
-            fs,
-            thr,
-            meta,
-            hdt=hdt_s * fs,
-            pdt=np.inf if pdt_s is None else pdt_s * fs,
-            hlt=hlt_s * fs,
-            picker=name,
-            options=options,
-            pick_window=max(round(pick_window_s * fs), 16),
-            noise_n=max(round(noise_s * fs), 8),
-            interpolate=interpolate,
-            clip_v=clip_v if clip_v is not None else meta["clip_v"],
-        )
-        n = len(f["first"])
-        f["file"] = np.full(n, meta["file"], dtype=object)
-        f["channel"] = np.full(n, meta["channel"], np.int64)
-        f["threshold_v"] = np.full(n, thr)
-        f["start_ns"] = np.full(n, meta["start_ns"], np.int64)
-        f["fs"] = np.full(n, fs)
-        parts.append(pd.DataFrame(f))
+        if batch and fs != batch_fs:
+            flush()
+        batch_fs = fs
+        batch.append((x, meta, thr, full))
+    flush()
     for fs, traces in triggered.items():
         f = _triggered_hits(
             traces,
@@ -466,24 +624,32 @@ def detect_hits(
             interpolate=interpolate,
             clip_v=clip_v,
         )
-        parts.append(pd.DataFrame(f))
+        parts.append(f)
     return _assemble(parts, int(run_t0_ns))
 
 
-def _assemble(parts: list[pd.DataFrame], run_t0_ns: int) -> pd.DataFrame:
-    if not parts or all(len(p) == 0 for p in parts):
+def _assemble(parts: list[dict[str, np.ndarray]], run_t0_ns: int) -> pd.DataFrame:
+    """One table from the column arrays of all parts: one DataFrame, one stable sort."""
+    parts = [p for p in parts if len(p["onset_sample"])]
+    if not parts:
         return _empty()
-    df = pd.concat([p for p in parts if len(p)], ignore_index=True)
+    col = {k: np.concatenate([p[k] for p in parts]) for k in HIT_COLUMNS if k in parts[0]}
+    fs = np.concatenate([p["fs"] for p in parts])
+    start_ns = np.concatenate([p["start_ns"] for p in parts]).astype(np.int64)
     # integer ns: the float product stays exact to < 1 ns for records up to ~1e7 s
-    offset = np.rint(df["onset_sample"].to_numpy() * (1e9 / df["fs"].to_numpy()))
-    onset_ns = df["start_ns"].to_numpy(np.int64) + offset.astype(np.int64)
-    df["onset_ns"] = onset_ns
-    df["onset_s"] = (onset_ns - run_t0_ns) / 1e9
-    df["counts"] = df["counts"].astype(np.int64)
-    df["clipped"] = df["clipped"].astype(bool)
+    offset = np.rint(col["onset_sample"] * (1e9 / fs))
+    onset_ns = start_ns + offset.astype(np.int64)
+    col["onset_ns"] = onset_ns
+    col["onset_s"] = (onset_ns - run_t0_ns) / 1e9
+    col["counts"] = col["counts"].astype(np.int64)
+    col["clipped"] = col["clipped"].astype(bool)
+    col["channel"] = col["channel"].astype(np.int64)
+    col["record"] = col["record"].astype(np.int64)
+    # stable sort by onset then channel (np.lexsort is stable; the last key is the primary)
+    order = np.lexsort((col["channel"], onset_ns))
+    df = pd.DataFrame({k: col[k][order] for k in HIT_COLUMNS})
     df["picker"] = df["picker"].astype(str)
-    df = df.sort_values(["onset_ns", "channel"], kind="stable", ignore_index=True)
-    return df[HIT_COLUMNS]
+    return df
 
 
 def _empty() -> pd.DataFrame:
