@@ -179,6 +179,9 @@ def state_probabilities(params: Any, eps: Any, kmax: int | None = None) -> np.nd
     return out
 
 
+_BLOCK_ELEMENTS = 1 << 21  # 16 MB per float64 temporary of the general-tau state sum
+
+
 def _hardening_general(params: Any, x: np.ndarray, chunk: int = 512) -> np.ndarray:
     """E[a^k] = 1 + (a-1) sum_{i=1..K} a^(i-1) prod_{j<i} P0(tau^j y) for any tau (chunked).
 
@@ -186,7 +189,16 @@ def _hardening_general(params: Any, x: np.ndarray, chunk: int = 512) -> np.ndarr
     the remaining sum is then geometric and added in closed form).
     """
     shape = x.shape
-    y = _y(params, x.ravel())
+    if params.am1 == 0:  # a = 1: no stiffening, E[a^k] = 1 whatever the state sum
+        return np.ones(shape)
+    flat = x.ravel()
+    rows = max(1, _BLOCK_ELEMENTS // chunk)
+    if flat.size > rows:
+        # bound the (points x chunk) temporaries: the eq. (1) grid has up to 2e6 nodes, which
+        # asked for ~24 GB at once and got the process OOM-killed (found by fuzzing)
+        return np.concatenate([_hardening_general(params, flat[i:i + rows], chunk)
+                               for i in range(0, flat.size, rows)]).reshape(shape)
+    y = _y(params, flat)
     K, ln_a, am1, tau = params.K, params.ln_a, params.am1, params.tau
     logacc = np.full(y.shape, -np.inf)  # ln of the running sum
     logprod = np.zeros(y.shape)  # ln prod_{j<i} P_j

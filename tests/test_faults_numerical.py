@@ -126,3 +126,23 @@ def test_clipped_tradb_records_against_full_scale():
     low = aekit.detect_hits(st, clip_v=0.01)
     assert len(low) == len(free) and low["clipped"].all()
     np.testing.assert_allclose(low["amplitude_v"], free["amplitude_v"])
+
+
+def test_general_tau_full_form_memory_is_bounded():
+    # tau != 1 with gradual creation: the state sum ran over all ~5e4 grid nodes x 512 terms
+    # at once (1.6 GB here; 24 GB and an OOM kill at the 2e6-node grid cap, found by fuzzing)
+    import tracemalloc
+
+    p = cdm.Params(alpha=1.0, a=1.5, q=1.5 / 0.9, K=1000, beta=0.02,
+                   disorder=cdm.Weibull(2.0), eps_d=0.02)
+    tracemalloc.start()
+    try:
+        s = cdm.sigma(p, [0.02, 0.05], form="full")
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 400 * 2**20, peak / 2**20
+    assert np.all(np.isfinite(s)) and s[1] > s[0] > 0
+    # a = 1 (no stiffening): E[a^k] = 1 exactly, without summing the states
+    flat = p.replace(a=1.0, q=1.0 / 0.9)
+    np.testing.assert_array_equal(cdm.hardening(flat, [0.01, 0.1, 1.0]), 1.0)
