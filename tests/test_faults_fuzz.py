@@ -4,7 +4,8 @@ Mutations of small valid files of every format (truncation, bit flips, random an
 blocks, header bytes, duplicated and inserted bytes; tests/faults_util.py). Must hold:
 
 - only :class:`aekit.errors.AekitError` subclasses leave ``aekit.read`` (anything else is a bug);
-- no input hangs: each runs under a watchdog in a forked child (``PER_INPUT_S``);
+- no input hangs: reads and the batch run in a forked child under a watchdog that fails the
+  test naming the input that makes no progress for ``PER_INPUT_S``;
 - in one batch with the corrupted files, the valid files are processed in full: their hits
   equal those of a batch of the valid files alone, and every failure is an AekitError.
 """
@@ -92,7 +93,8 @@ def _child_read(paths: list[str], conn) -> None:
     conn.close()
 
 
-def _watch(target, args, n: int, names: list[str]) -> tuple[list[str], list[float]]:
+def _watch(target, args, n: int, names: list[str], extra: list | None = None
+           ) -> tuple[list[str], list[float]]:
     """Run ``target`` in a forked child; fail if one input takes longer than PER_INPUT_S."""
     ctx = mp.get_context("fork")
     parent, child = ctx.Pipe(duplex=False)
@@ -112,6 +114,8 @@ def _watch(target, args, n: int, names: list[str]) -> tuple[list[str], list[floa
                 current = msg[1]
             elif msg[0] == "done":
                 outcomes[msg[1]], times[msg[1]] = msg[2], msg[3]
+            elif msg[0] == "summary" and extra is not None:
+                extra.append(msg[1:])
             else:
                 break
     except EOFError:
@@ -152,18 +156,50 @@ def _hits_of(df: pd.DataFrame, files: list[str]) -> pd.DataFrame:
     return out.reset_index(drop=True)
 
 
+def _child_process(paths: list[str], out: str, conn) -> None:
+    """aekit.process in the child; the task reports each input's start and end to the parent."""
+    global _CONN
+    _CONN = conn
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        s = aekit.process(paths, out, retries=0, task=watched_detect_file)
+    conn.send(("summary", s.n_files, s.n_failed, s.failures.to_dict(orient="list")))
+    conn.send(("end",))
+    conn.close()
+
+
+_CONN = None
+
+
+def watched_detect_file(path: str, settings):
+    """``aekit.batch.detect_file`` under the parent's watchdog (per-input time limit)."""
+    i = _INDEX[path]
+    _CONN.send(("start", i))
+    t = time.perf_counter()
+    try:
+        return detect_file(path, settings)
+    finally:
+        _CONN.send(("done", i, "", time.perf_counter() - t))
+
+
+_INDEX: dict[str, int] = {}
+
+
 def test_fuzz_process_valid_files_in_full(inputs, tmp_path):
     valid, bad = inputs
     files = [str(p) for p in valid.values()]
     ref = aekit.process(files, tmp_path / "ref", retries=0)
     assert ref.n_failed == 0 and ref.n_hits >= len(files)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        s = aekit.process([*valid.values(), *bad], tmp_path / "mixed", retries=0,
-                          task=timed_detect_file)
-    assert s.n_files == len(bad) + len(valid)
-    fails = s.failures
-    assert not set(fails["file"]) & set(files)  # no valid file failed
+    paths = [str(Path(p).absolute()) for p in [*valid.values(), *bad]]
+    _INDEX.clear()
+    _INDEX.update({p: i for i, p in enumerate(paths)})
+    summary: list = []
+    _, times = _watch(_child_process, (paths, str(tmp_path / "mixed")), len(paths), paths,
+                      summary)
+    n_files, n_failed, failures = summary[0]
+    fails = pd.DataFrame(failures)
+    assert n_files == len(bad) + len(valid) and n_failed == len(fails)
+    assert not set(fails["file"]) & {str(Path(f).absolute()) for f in files}  # none failed
     assert set(fails["error_type"]) <= AEKIT_ERRORS, fails[~fails["error_type"].isin(
         AEKIT_ERRORS)].to_string()[:3000]
     assert fails["message"].str.len().gt(0).all()
@@ -173,16 +209,4 @@ def test_fuzz_process_valid_files_in_full(inputs, tmp_path):
         aekit.read_table(tmp_path / "ref" / "hits.parquet"), files))
     failures_csv = pd.read_csv(tmp_path / "mixed" / "failures.csv")
     assert len(failures_csv) == len(fails)
-    assert max(_TIMES.values()) < PER_INPUT_S, max(_TIMES.items(), key=lambda kv: kv[1])
-
-
-_TIMES: dict[str, float] = {}
-
-
-def timed_detect_file(path: str, settings):
-    """``aekit.batch.detect_file`` with its wall time recorded (the per-input limit)."""
-    t = time.perf_counter()
-    try:
-        return detect_file(path, settings)
-    finally:
-        _TIMES[path] = time.perf_counter() - t
+    assert max(times) < PER_INPUT_S
