@@ -130,7 +130,14 @@ def _threshold(
 def _mad_sigma(x: np.ndarray, axis: int | None = None) -> np.ndarray:
     """Gaussian-consistent robust sigma: 1.4826 x median absolute deviation."""
     if axis is None:
-        return 1.4826 * _median_inplace(_abs_dev(x))
+        med = _median_of_ties(x)
+        if med is None:
+            d = _abs_dev(x)
+        else:
+            d = np.subtract(x, med)
+            np.abs(d, out=d)
+        mad = _median_of_ties(d)
+        return 1.4826 * (_median_inplace(d) if mad is None else mad)
     med = np.median(x, axis=axis, keepdims=True)
     return 1.4826 * np.median(np.abs(x - med), axis=axis)
 
@@ -149,6 +156,30 @@ def _median_inplace(p: np.ndarray) -> float:
     if n % 2:
         return hi
     return (float(p[:k].max()) + hi) / 2.0
+
+
+def _median_of_ties(x: np.ndarray) -> float | None:
+    """Exact median of a finite 1-D array when it sits in a block of tied values, else None.
+
+    Integer-valued recorder data (ADC counts) tie heavily: the median of every 16th sample
+    is then usually the median, and two counting passes prove it (the middle rank(s) lie in
+    [count(x < g), count(x <= g))), about 3x cheaper than a partition. Untied data fail the
+    cheap test on the subsample and go to the partition.
+    """
+    n = len(x)
+    if n < 1024:
+        return None
+    sub = np.partition(x[::16], len(x[::16]) // 2)
+    g = float(sub[len(sub) // 2])
+    if np.count_nonzero(sub == g) < 4 or not np.isfinite(g + g):
+        return None
+    below = np.count_nonzero(x < g)
+    at_or_below = below + np.count_nonzero(x == g)
+    k = n // 2
+    lo = k - 1 if n % 2 == 0 else k
+    if below <= lo and k < at_or_below:
+        return (g + g) / 2.0  # np.median's mean of the two middle values (both g)
+    return None
 
 
 def _abs_dev(x: np.ndarray) -> np.ndarray:
@@ -454,9 +485,14 @@ def _triggered_hits(
     used = np.full(len(traces), _FALLBACK, dtype=object)
     if picker != _FALLBACK:
         # the picker takes equal-length rows: one 2-D call per distinct record length
+        equal = len(lengths) > 0 and bool(np.all(lengths == lengths[0]))
         for n in np.unique(lengths[has]):
             rows = np.flatnonzero(has & (lengths == n))
-            block = x[start[rows, None] + np.arange(n)[None, :]]
+            if equal:  # records back to back: rows of a reshape, no index array
+                x2 = x.reshape(len(lengths), int(n))
+                block = x2 if len(rows) == len(lengths) else x2[rows]
+            else:
+                block = x[start[rows, None] + np.arange(n)[None, :]]
             on, q = _pick(block, fs, picker, options)
             good = np.isfinite(on)
             onset[rows[good]] = on[good]
