@@ -255,6 +255,13 @@ def _outcome_cmap():
     return ListedColormap(["#4caf50", "#ffb300", "#d32f2f"])  # ok / reported / silent
 
 
+def _text_colour(ok: float, bad: bool) -> str:
+    """Readable on the Greens map: light text on dark cells, red (light red) for bad ones."""
+    if bad:
+        return "#ffcdd2" if ok > 0.55 else "#c62828"
+    return "white" if ok > 0.55 else "#333333"
+
+
 def plot_pickers(res: dict[str, Any], path: Path) -> None:
     import matplotlib
 
@@ -264,7 +271,8 @@ def plot_pickers(res: dict[str, Any], path: Path) -> None:
     names = list(res["pickers"])
     cols = 4
     rows = math.ceil(len(names) / cols)
-    fig, axes = plt.subplots(rows, cols, figsize=(4.0 * cols, 2.6 * rows + 0.8), squeeze=False)
+    fig, axes = plt.subplots(rows, cols, figsize=(4.0 * cols, 2.9 * rows + 0.8), squeeze=False,
+                             layout="constrained")
     for ax, name in zip(axes.flat, names, strict=False):
         cells = res["pickers"][name]
         ok = np.array([[c["ok"] for c in row] for row in cells])
@@ -274,7 +282,7 @@ def plot_pickers(res: dict[str, Any], path: Path) -> None:
             for j in range(ok.shape[1]):
                 bad = silent[i, j] > SILENT_MAX
                 ax.text(j, i, f"{100 * silent[i, j]:.0f}", ha="center", va="center",
-                        fontsize=8, color="#d32f2f" if bad else "#333333",
+                        fontsize=8, color=_text_colour(ok[i, j], bad),
                         fontweight="bold" if bad else "normal")
         ax.set_xticks(range(len(res["snr_db"])), [f"{s:g}" for s in res["snr_db"]])
         ax.set_yticks(range(len(res["rise_s"])), [f"{1e6 * r:g}" for r in res["rise_s"]])
@@ -312,7 +320,7 @@ def plot_fit(res: dict[str, Any], path: Path) -> None:
             for j in range(ok.shape[1]):
                 bad = silent[i, j] > SILENT_MAX
                 ax.text(j, i, f"{100 * silent[i, j]:.0f}/{100 * rep[i, j]:.0f}", ha="center",
-                        va="center", fontsize=7, color="#d32f2f" if bad else "#333333",
+                        va="center", fontsize=8, color=_text_colour(ok[i, j], bad),
                         fontweight="bold" if bad else "normal")
         ax.set_xticks(range(len(res["n"])), [str(n) for n in res["n"]])
         ax.set_yticks(range(len(res["alpha"])), [f"{a:g}" for a in res["alpha"]])
@@ -374,8 +382,8 @@ def plot_sim(res: dict[str, Any], path: Path) -> None:
     ax.set_yticks(range(len(res["K"])), [f"{k:g}" for k in res["K"]])
     ax.set_xlabel("N0 (lines, log-spaced)")
     ax.set_ylabel("K (log-spaced)")
-    ax.set_title("Simulator (records engine, full loading): z of events/line vs H_K; green ok "
-                 "(|z| <= 4 and sum s = K), amber reported, red silent", fontsize=9)
+    ax.set_title("Simulator (records engine, full loading): z of events/line vs H_K\n"
+                 "green ok (|z| <= 4 and sum s = K), amber reported, red silent", fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
