@@ -287,7 +287,8 @@ def _hits_of_trace(
     x: np.ndarray, thr: float, hdt: float, lockout: float
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Exceedance positions of one trace and, per hit, its first/last index into them."""
-    pos = np.flatnonzero(np.abs(x) >= thr)
+    # |v| >= thr as two comparisons: no float temporary of the trace (exact for thr > 0)
+    pos = np.flatnonzero((x >= thr) | (x <= -thr))
     j0, j1 = hit_chain(pos, hdt, lockout)
     return pos, j0, j1, pos[j0]
 
