@@ -69,7 +69,7 @@ def _obspy_read(files: list[Path]) -> dict:
     return {"total": time.perf_counter() - t, "traces": n}
 
 
-def _chain(files: list[Path]) -> dict:
+def _chain(files: list[Path], **options) -> dict:
     """read + detect_hits per file (as aekit process), then build_events on all hits."""
     import aekit
 
@@ -82,7 +82,7 @@ def _chain(files: list[Path]) -> dict:
         st = aekit.read(str(p))
         t1 = time.perf_counter()
         run_t0 = min(int(tr.stats.aekit.t0_ns) for tr in st)
-        parts.append(aekit.detect_hits(st, run_t0_ns=run_t0))
+        parts.append(aekit.detect_hits(st, run_t0_ns=run_t0, **options))
         t2 = time.perf_counter()
         t_read += t1 - t0
         t_det += t2 - t1
@@ -96,13 +96,13 @@ def _chain(files: list[Path]) -> dict:
             "build_events": t4 - t3, "traces": n_tr, "hits": len(hits), "events": len(events)}
 
 
-def _measure(files: list[Path], rounds: int) -> dict:
+def _measure(files: list[Path], rounds: int, **options) -> dict:
     _obspy_read(files[:1])  # imports and plugin look-up out of the timings
-    _chain(files[:1])
+    _chain(files[:1], **options)
     ob, ch = [], []
     for _ in range(rounds):  # interleaved: both sides see the same machine load
         ob.append(_obspy_read(files))
-        ch.append(_chain(files))
+        ch.append(_chain(files, **options))
     best_ob = min(ob, key=lambda r: r["total"])
     best_ch = min(ch, key=lambda r: r["total"])
     return {
@@ -131,11 +131,15 @@ def main(argv: list[str] | None = None) -> dict:
         cont = _continuous_files(work / "cont", n_cont)
         res_t = _measure(trig, rounds)
         res_c = _measure(cont, rounds)
+        # the same files with a fixed recorder-style threshold: no whole-trace MAD pass
+        res_f = _measure(cont, rounds, threshold_v=60.0)
     finally:
         shutil.rmtree(work, ignore_errors=True)
     res_t["what"] = ("Vallen .tradb from aekit.synthesize: 8 channels, 4096-sample records "
                      "(1024 pretrigger) at 10 MHz")
     res_c["what"] = "MiniSEED STEIM2, 8 channels x 0.1 s at 1 MHz, 10 bursts per file"
+    res_f["what"] = ("the continuous files with threshold_v=60 counts (6 noise rms) given, "
+                     "instead of the automatic 6-sigma MAD threshold")
     result = {
         "what": "whole chain (aekit.read + detect_hits per file, then build_events) against "
                 "obspy.read alone on the same files; best of interleaved rounds; timings are "
@@ -143,6 +147,7 @@ def main(argv: list[str] | None = None) -> dict:
         "target": "ratio_chain_over_obspy_read <= 2 (issue 4)",
         "triggered_tradb": res_t,
         "continuous_mseed": res_c,
+        "continuous_mseed_fixed_threshold": res_f,
         "rounds": rounds,
         "load_average_1min_at_start": load0,
         "versions": versions(),
@@ -151,7 +156,7 @@ def main(argv: list[str] | None = None) -> dict:
     args.out.mkdir(parents=True, exist_ok=True)
     write_json(result, args.out / "bench_process.json")
     _plot(result, args.out / "bench_process.png")
-    for key in ("triggered_tradb", "continuous_mseed"):
+    for key in ("triggered_tradb", "continuous_mseed", "continuous_mseed_fixed_threshold"):
         r = result[key]
         print(f"{key}: obspy.read {r['obspy_read_s']:.2f} s, chain {r['chain_s']:.2f} s "
               f"(read {r['chain_parts_s']['aekit_read']:.2f}, detect "
@@ -167,9 +172,11 @@ def _plot(r: dict, path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4.2))
-    for ax, key, title in zip(axes, ("triggered_tradb", "continuous_mseed"),
-                              ("(a) triggered .tradb, 10 MHz", "(b) continuous MiniSEED, 1 MHz"),
+    fig, axes = plt.subplots(1, 3, figsize=(14, 4.4))
+    for ax, key, title in zip(axes, ("triggered_tradb", "continuous_mseed",
+                                     "continuous_mseed_fixed_threshold"),
+                              ("(a) triggered .tradb, 10 MHz", "(b) continuous MiniSEED, 1 MHz",
+                               "(b) with a fixed threshold_v (no MAD)"),
                               strict=True):
         d = r[key]
         p = d["chain_parts_s"]
