@@ -11,6 +11,7 @@ format, and unpickling an untrusted file executes code. PICKLE is never read.
 
 from __future__ import annotations
 
+import functools
 import itertools
 import os
 import re
@@ -78,6 +79,30 @@ def expand_paths(paths: str | os.PathLike[str] | Iterable[str | os.PathLike[str]
     return out
 
 
+@functools.lru_cache(maxsize=1)
+def _format_checks() -> tuple[tuple[str, Any], ...]:
+    """(name, isFormat) of every ObsPy waveform plugin but PICKLE and TRADB, in ObsPy's order.
+
+    Looked up once per process: resolving an entry point's distribution name parses its
+    package metadata (~1 ms per plugin and file otherwise).
+    """
+    from obspy.core.util.base import ENTRY_POINTS
+    from obspy.core.util.misc import buffered_load_entry_point
+
+    checks = []
+    for name, ep in ENTRY_POINTS["waveform"].items():
+        if name in _REFUSED or name == "TRADB":
+            continue
+        try:
+            is_format = buffered_load_entry_point(
+                ep.dist.name, f"obspy.plugin.waveform.{name}", "isFormat"
+            )
+        except Exception:  # a broken plugin must not stop detection by the others
+            continue
+        checks.append((name, is_format))
+    return tuple(checks)
+
+
 def detect_format(path: str | os.PathLike[str]) -> str:
     """Name of the ObsPy waveform format of ``path`` (``TRADB`` included, PICKLE never).
 
@@ -86,21 +111,13 @@ def detect_format(path: str | os.PathLike[str]) -> str:
     InputError
         No reader recognises the file.
     """
-    from obspy.core.util.base import ENTRY_POINTS
-    from obspy.core.util.misc import buffered_load_entry_point
-
     from aekit.io.tradb import is_tradb
 
     path = Path(path)
     if is_tradb(path):
         return "TRADB"
-    for name, ep in ENTRY_POINTS["waveform"].items():
-        if name in _REFUSED or name == "TRADB":
-            continue
+    for name, is_format in _format_checks():
         try:
-            is_format = buffered_load_entry_point(
-                ep.dist.name, f"obspy.plugin.waveform.{name}", "isFormat"
-            )
             if is_format(str(path)):
                 return name
         except Exception:  # a broken isFormat of one plugin must not stop detection
@@ -156,6 +173,16 @@ def _check_complete(st: Stream, path: Path, name: str) -> None:
     if name == "MSEED":
         from obspy.io.mseed.util import get_record_information
 
+        # fast path: the decoded records of one length account for every byte of the file,
+        # so nothing follows the last complete record (the check below would find 0 excess
+        # bytes; it re-opens the file and parses the first record header)
+        heads = [tr.stats.get("mseed") or {} for tr in st]
+        lengths = {int(h.get("record_length", 0)) for h in heads}
+        nrec = [h.get("number_of_records") for h in heads]
+        if len(st) and len(lengths) == 1 and None not in nrec:
+            used = sum(int(k) for k in nrec) * lengths.pop()
+            if used == path.stat().st_size:
+                return
         try:
             excess = int(get_record_information(str(path)).get("excess_bytes", 0))
         except Exception:  # unreadable first record: the reader succeeded, keep its result
@@ -300,6 +327,10 @@ def _problem(tr: Trace) -> str | None:
         return "zero-length trace"
     data = tr.data
     if data.dtype.kind in "fc":
+        # a finite sum proves every sample finite (NaN and inf propagate): one cheap pass
+        with np.errstate(over="ignore", invalid="ignore"):
+            if np.isfinite(np.add.reduce(data, axis=None)):
+                return None
         bad = ~np.isfinite(data)
         if bad.any():
             return (f"{int(bad.sum())} NaN/inf samples of {data.size} "
@@ -311,27 +342,6 @@ def _where(tr: Trace) -> str:
     a = tr.stats.aekit
     rec = f" record {a.record}" if a.record >= 0 else ""
     return f"{a.file}: channel {a.channel}{rec}"
-
-
-def _warn_overlaps(traces: list[Trace]) -> None:
-    """Warn when continuous pieces of one channel overlap (hits there would be counted twice).
-
-    Pieces are kept as they are (no merge, no drop); gaps need no warning: each piece keeps
-    its exact start_ns.
-    """
-    ends: dict[int, tuple[int, Trace]] = {}
-    cont = [tr for tr in traces if tr.stats.aekit.layout == "continuous"]
-    for tr in sorted(cont, key=lambda t: (t.stats.aekit.channel, t.stats.aekit.start_ns)):
-        a = tr.stats.aekit
-        prev = ends.get(a.channel)
-        if prev is not None and a.start_ns < prev[0]:
-            over = (prev[0] - a.start_ns) * tr.stats.sampling_rate / 1e9
-            warnings.warn(
-                f"{_where(tr)}: continuous pieces overlap by {over:.0f} samples",
-                ReadWarning, stacklevel=4,
-            )
-        end = a.start_ns + round(tr.stats.npts * 1e9 / tr.stats.sampling_rate)
-        ends[a.channel] = (max(end, prev[0]) if prev else end, tr)
 
 
 def _warn_overlaps(traces: list[Trace]) -> None:
@@ -366,7 +376,6 @@ def _check(st: Stream, path: Path, errors: str, allow_mixed_rates: bool) -> Stre
             warnings.warn(f"{_where(tr)}: {msg}; trace dropped", ReadWarning, stacklevel=3)
     if not keep:
         raise InputError(f"{path}: no usable trace")
-    _warn_overlaps(keep)
     _warn_overlaps(keep)
     rates = sorted({tr.stats.sampling_rate for tr in keep})
     if len(rates) > 1 and not allow_mixed_rates:
