@@ -89,8 +89,37 @@ def aic_parts(x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def aic_curve(x: np.ndarray) -> np.ndarray:
-    """Maeda's AIC for every split (see :func:`aic_parts`); onset = argmin + 1."""
-    return aic_parts(x)[0]
+    """Maeda's AIC for every split (see :func:`aic_parts`); onset = argmin + 1.
+
+    The same operations in the same order as :func:`aic_parts` (bit-identical curve), but
+    written into the cumulative-sum buffers: 4 full-size arrays instead of 11, which matters
+    in the two-step picker's windowed AIC (one call per block of records).
+    """
+    n = x.shape[1]
+    xc = x - x.mean(axis=1, keepdims=True)
+    c1 = np.cumsum(xc, axis=1)
+    np.multiply(xc, xc, out=xc)
+    c2 = np.cumsum(xc, axis=1, out=xc)
+    k = np.arange(1, n, dtype=np.float64)
+    ik, ir = 1.0 / k, 1.0 / (n - k)
+    s1, s2 = c1[:, :-1], c2[:, :-1]  # views; the last columns (totals) stay untouched
+    m2 = c1[:, -1:] - s1
+    m2 *= ir
+    v2 = c2[:, -1:] - s2
+    v2 *= ir
+    m1 = np.multiply(s1, ik, out=s1)
+    v1 = np.multiply(s2, ik, out=s2)
+    v1 -= np.multiply(m1, m1, out=m1)
+    v2 -= np.multiply(m2, m2, out=m2)
+    floor = 1e-24 * (c2[:, -1:] / n) + TINY  # a segment of exact zeros must not give -inf
+    np.maximum(v1, floor, out=v1)
+    np.maximum(v2, floor, out=v2)
+    curve = np.log(v1, out=v1)
+    curve *= k
+    lv2 = np.log(v2, out=v2)
+    lv2 *= n - k - 1
+    curve += lv2
+    return curve
 
 
 def parabolic(curve: np.ndarray, j: np.ndarray) -> np.ndarray:

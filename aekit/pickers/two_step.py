@@ -56,7 +56,9 @@ def _window_aic(
     """AIC onset in y[start : start + width] (start clipped into the record), window-edge flag."""
     n = y.shape[1]
     start = np.clip(start, 0, n - width)
-    curve = aic_curve(windows(y, start, width))
+    # start is inside the record: rows of a strided view, no index array and no clipping
+    view = np.lib.stride_tricks.sliding_window_view(y, width, axis=1)
+    curve = aic_curve(view[np.arange(y.shape[0]), start])
     search = curve.copy()
     search[:, : e - 1] = np.inf
     search[:, width - 1 - e :] = np.inf
