@@ -84,7 +84,8 @@ def _format_checks() -> tuple[tuple[str, Any], ...]:
     """(name, isFormat) of every ObsPy waveform plugin but PICKLE and TRADB, in ObsPy's order.
 
     Looked up once per process: resolving an entry point's distribution name parses its
-    package metadata (~1 ms per plugin and file otherwise).
+    package metadata on every call (0.17 ms per MiniSEED file, measured; more for formats
+    that come later in ObsPy's list).
     """
     from obspy.core.util.base import ENTRY_POINTS
     from obspy.core.util.misc import buffered_load_entry_point
@@ -327,10 +328,6 @@ def _problem(tr: Trace) -> str | None:
         return "zero-length trace"
     data = tr.data
     if data.dtype.kind in "fc":
-        # a finite sum proves every sample finite (NaN and inf propagate): one cheap pass
-        with np.errstate(over="ignore", invalid="ignore"):
-            if np.isfinite(np.add.reduce(data, axis=None)):
-                return None
         bad = ~np.isfinite(data)
         if bad.any():
             return (f"{int(bad.sum())} NaN/inf samples of {data.size} "
