@@ -248,6 +248,9 @@ def test_refusals_write_nothing(tmp_path):
         synthesize(many, tmp_path / "c")
     with pytest.raises(ParameterError, match="events_per_file"):
         synthesize(cat, tmp_path / "c", mode="continuous", events_per_file=3)
+    for snr in (-500.0, -20.5, 121.0):  # nothing would trigger / absurd: refused, not empty files
+        with pytest.raises(ParameterError, match="snr_db"):
+            synthesize(cat, tmp_path / "c", snr_db=snr)
     assert not (tmp_path / "c").exists()
     plan = synthesize(cat, tmp_path / "d", dry_run=True)
     assert not (tmp_path / "d").exists() and plan.attrs["metadata"]["plan"]["n_records"] > 0

@@ -318,6 +318,10 @@ def synthesize(
     fs_int = round(float(fs)) if np.isfinite(fs) else 0
     if not math.isfinite(snr_db):
         raise ParameterError(f"snr_db: must be finite, got {snr_db}")
+    if not -20.0 <= snr_db <= 120.0:
+        # below -20 dB the noise is 10x a unit source and (at the default threshold of
+        # 5 noise rms) no channel of any realistic event would trigger: nothing to record
+        raise ParameterError(f"snr_db: must be within [-20, 120] dB, got {snr_db}")
     if not threshold_sigma > 0:
         raise ParameterError(f"threshold_sigma: must be > 0, got {threshold_sigma}")
     if threshold_db is not None and not math.isfinite(threshold_db):
