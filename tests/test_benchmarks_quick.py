@@ -109,3 +109,27 @@ def test_lookup_of_curated_headlines():
     assert runner.lookup(data, "a[-1].b") == 2.0
     assert runner.lookup(data, "c.d") == 3
     assert runner.lookup(data, "a[5].b") is None and runner.lookup(data, "x.y") is None
+
+
+def test_every_benchmark_runs_in_quick_mode(tmp_path):
+    """Issue 9: ``python -m benchmarks all --quick`` runs every benchmark to the end (CI check).
+
+    Quick outputs go to $TMPDIR/aekit-bench-quick (here a temporary directory); the published
+    full-mode results in docs/ are put back by the runner.
+    """
+    import json
+    import os
+    import subprocess
+    import sys
+
+    env = {**os.environ, "TMPDIR": str(tmp_path)}
+    out = subprocess.run(
+        [sys.executable, "-m", "benchmarks", "all", "--quick"],
+        cwd=runner.ROOT, env=env, capture_output=True, text=True, timeout=1200,
+    )
+    assert out.returncode == 0, out.stdout[-2000:] + out.stderr[-2000:]
+    summary = json.loads((tmp_path / "aekit-bench-quick" / "bench_all.json").read_text())
+    runs = summary["runs"] if isinstance(summary, dict) and "runs" in summary else summary
+    statuses = {r["name"]: r["status"] for r in runs}
+    assert set(statuses) == set(runner.available()), statuses
+    assert all(s == "ok" for s in statuses.values()), statuses
