@@ -16,15 +16,15 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from batch_util import OUTPUTS, assert_same_outputs, run_stand_in
 
-from aekit.batch import expand_inputs, process
+from aekit.batch import expand_inputs
 from aekit.batch_parts import merge_parts, part_is_valid, write_part
-from aekit.batch_testing import simple_post, threshold_hits, write_mseed_files
+from aekit.batch_testing import threshold_hits, write_mseed_files
 from aekit.errors import InputError, ParameterError
 from aekit.tables import read_table
 
 N_FILES = 10
-OUTPUTS = ("hits.parquet", "events.parquet", "activity.csv", "failures.csv")
 
 
 @pytest.fixture(scope="module")
@@ -32,23 +32,10 @@ def recs(tmp_path_factory) -> list[Path]:
     return write_mseed_files(tmp_path_factory.mktemp("recs"), N_FILES, seed=11)
 
 
-def _run(inputs, out, **kw):
-    kw.setdefault("task", threshold_hits)
-    kw.setdefault("post", simple_post)
-    kw.setdefault("window", 0.01)
-    kw.setdefault("progress", False)
-    return process(inputs, out, **kw)
-
-
-def _same_outputs(a: Path, b: Path) -> None:
-    for name in OUTPUTS:
-        assert (a / name).read_bytes() == (b / name).read_bytes(), name
-
-
 @pytest.fixture(scope="module")
 def reference(recs, tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("ref")
-    summary = _run(recs[0].parent, out)
+    summary = run_stand_in(recs[0].parent, out)
     assert summary.exit_code == 0 and summary.n_failed == 0
     return out
 
@@ -81,35 +68,35 @@ def test_outputs_counts_and_time_order(recs, reference):
 
 
 def test_rerun_reuses_every_part_and_gives_identical_files(recs, reference, tmp_path):
-    first = _run(recs, tmp_path)
+    first = run_stand_in(recs, tmp_path)
     parts = sorted((tmp_path / "parts").glob("*.parquet"))
     stamps = [p.stat().st_mtime_ns for p in parts]
-    again = _run(recs, tmp_path)
+    again = run_stand_in(recs, tmp_path)
     assert first.n_resumed == 0 and again.n_resumed == N_FILES
     assert [p.stat().st_mtime_ns for p in parts] == stamps  # not rewritten
-    _same_outputs(tmp_path, reference)
+    assert_same_outputs(tmp_path, reference)
 
 
 def test_missing_or_corrupt_part_is_recomputed(recs, reference, tmp_path):
-    _run(recs, tmp_path)
+    run_stand_in(recs, tmp_path)
     parts = sorted((tmp_path / "parts").glob("*.parquet"))
     parts[0].unlink()
     data = parts[1].read_bytes()
     parts[1].write_bytes(data[: len(data) // 2])  # truncated: footer gone
     assert not part_is_valid(parts[1], "anything")
-    again = _run(recs, tmp_path)
+    again = run_stand_in(recs, tmp_path)
     assert again.n_resumed == N_FILES - 2
-    _same_outputs(tmp_path, reference)
+    assert_same_outputs(tmp_path, reference)
 
 
 def test_changed_setting_or_input_makes_new_parts(recs, tmp_path):
-    _run(recs, tmp_path)
-    other = _run(recs, tmp_path, threshold_db=46.0)
+    run_stand_in(recs, tmp_path)
+    other = run_stand_in(recs, tmp_path, threshold_db=46.0)
     assert other.n_resumed == 0
     assert len(list((tmp_path / "parts").glob("*.parquet"))) == 2 * N_FILES
     # a touched input (new mtime) is recomputed, the others are reused
     os.utime(recs[3], ns=(recs[3].stat().st_atime_ns, recs[3].stat().st_mtime_ns + 10**9))
-    again = _run(recs, tmp_path, threshold_db=46.0)
+    again = run_stand_in(recs, tmp_path, threshold_db=46.0)
     assert again.n_resumed == N_FILES - 1
 
 
@@ -134,7 +121,7 @@ def test_failing_input_is_retried_listed_and_never_stops_the_batch(
     bad.write_bytes(b"\x00garbage, not a recorder file" * 50)
     monkeypatch.setenv(_FLAKY_ENV, str(tmp_path))
     out = tmp_path / "out"
-    summary = _run([*recs, bad], out, task=flaky_task)
+    summary = run_stand_in([*recs, bad], out, task=flaky_task)
     assert summary.n_files == N_FILES + 1 and summary.n_failed == 1 and summary.exit_code == 3
     fails = pd.read_csv(out / "failures.csv")
     assert fails["file"].tolist() == [str(bad.absolute())]
@@ -147,7 +134,7 @@ def test_failing_input_is_retried_listed_and_never_stops_the_batch(
         b = read_table(reference / name)
         pd.testing.assert_frame_equal(a, b)
     # a rerun retries the failed input only
-    again = _run([*recs, bad], out, task=flaky_task, retries=0)
+    again = run_stand_in([*recs, bad], out, task=flaky_task, retries=0)
     assert again.n_resumed == N_FILES and again.n_failed == 1
     assert pd.read_csv(out / "failures.csv")["attempts"].tolist() == [1]
 
@@ -155,7 +142,7 @@ def test_failing_input_is_retried_listed_and_never_stops_the_batch(
 def test_every_input_failing_still_writes_all_tables(tmp_path):
     bad = tmp_path / "x.mseed"
     bad.write_text("nope")
-    summary = _run([bad], tmp_path / "out", task=threshold_hits)
+    summary = run_stand_in([bad], tmp_path / "out", task=threshold_hits)
     assert summary.exit_code == 3 and summary.n_hits == 0
     for name in (*OUTPUTS, "summary.json"):
         assert (tmp_path / "out" / name).is_file(), name
@@ -196,22 +183,22 @@ def test_unwritable_outdir_is_an_output_error(recs, tmp_path):
     blocker = tmp_path / "file"
     blocker.write_text("a file where OUTDIR should be")
     with pytest.raises(OutputError, match="parts"):
-        _run(recs, blocker)
+        run_stand_in(recs, blocker)
 
 
 def test_bad_parameters(recs, tmp_path):
     with pytest.raises(ParameterError, match="window"):
-        _run(recs, tmp_path, window=0.0)
+        run_stand_in(recs, tmp_path, window=0.0)
     with pytest.raises(ParameterError, match="retries"):
-        _run(recs, tmp_path, retries=-1)
+        run_stand_in(recs, tmp_path, retries=-1)
     with pytest.raises(ParameterError, match="workers"):
-        _run(recs, tmp_path, workers=0)
+        run_stand_in(recs, tmp_path, workers=0)
 
 
 def test_missing_dask_names_the_extra(recs, tmp_path, monkeypatch):
     monkeypatch.setitem(sys.modules, "distributed", None)  # import fails
     with pytest.raises(ParameterError, match=r"aekit\[dist\]"):
-        _run(recs, tmp_path, workers=2)
+        run_stand_in(recs, tmp_path, workers=2)
 
 
 def test_in_process_run_does_not_import_dask(recs, tmp_path):

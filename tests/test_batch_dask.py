@@ -20,10 +20,10 @@ import pytest
 distributed = pytest.importorskip("distributed")
 import cloudpickle  # noqa: E402  (installed with distributed)
 import dask  # noqa: E402
+from batch_util import assert_same_outputs, run_stand_in  # noqa: E402
 
 from aekit.batch import process  # noqa: E402
 from aekit.batch_testing import (  # noqa: E402
-    simple_post,
     slow_threshold_hits,
     threshold_hits,
     write_mseed_files,
@@ -34,7 +34,6 @@ from aekit.errors import ParameterError  # noqa: E402
 cloudpickle.register_pickle_by_value(sys.modules[__name__])
 
 N_FILES = 16
-OUTPUTS = ("hits.parquet", "events.parquet", "activity.csv", "failures.csv")
 
 
 @pytest.fixture(scope="module")
@@ -55,24 +54,11 @@ def recs(tmp_path_factory) -> list[Path]:
     return write_mseed_files(tmp_path_factory.mktemp("recs"), N_FILES, seed=5)
 
 
-def _run(inputs, out, **kw):
-    kw.setdefault("task", threshold_hits)
-    kw.setdefault("post", simple_post)
-    kw.setdefault("window", 0.01)
-    kw.setdefault("progress", False)
-    return process(inputs, out, **kw)
-
-
 @pytest.fixture(scope="module")
 def reference(recs, tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("ref")
-    assert _run(recs, out).exit_code == 0
+    assert run_stand_in(recs, out).exit_code == 0
     return out
-
-
-def _same(a: Path, b: Path) -> None:
-    for name in OUTPUTS:
-        assert (a / name).read_bytes() == (b / name).read_bytes(), name
 
 
 def _wait_workers(client, n=2, timeout=60.0):
@@ -81,16 +67,16 @@ def _wait_workers(client, n=2, timeout=60.0):
 
 def test_two_workers_give_the_in_process_tables(cluster, recs, reference, tmp_path):
     _wait_workers(cluster)
-    summary = _run(recs, tmp_path, scheduler=cluster)
+    summary = run_stand_in(recs, tmp_path, scheduler=cluster)
     assert summary.backend == "dask" and summary.n_failed == 0
-    _same(tmp_path, reference)
+    assert_same_outputs(tmp_path, reference)
     info = json.loads((tmp_path / "summary.json").read_text())
     assert info["workers"] == 2 and info["backend"] == "dask" and "distributed" in info["versions"]
     # through the address too (a fresh client is opened and closed by process), resuming
     addr = cluster.scheduler.address
-    again = _run(recs, tmp_path, scheduler=addr)
+    again = run_stand_in(recs, tmp_path, scheduler=addr)
     assert again.backend == "dask" and again.n_resumed == N_FILES
-    _same(tmp_path, reference)
+    assert_same_outputs(tmp_path, reference)
 
 
 def test_scheduler_file_and_environment_variable(cluster, recs, reference, tmp_path,
@@ -99,14 +85,14 @@ def test_scheduler_file_and_environment_variable(cluster, recs, reference, tmp_p
     sf = tmp_path / "scheduler.json"
     sf.write_text(json.dumps({"type": "Scheduler", "address": addr}))
     out = tmp_path / "o"
-    a = _run(recs[:4], out, scheduler_file=sf)
+    a = run_stand_in(recs[:4], out, scheduler_file=sf)
     assert a.backend == "dask" and a.n_failed == 0
     monkeypatch.setenv("DASK_SCHEDULER_ADDRESS", addr)
-    b = _run(recs[:4], tmp_path / "e")
+    b = run_stand_in(recs[:4], tmp_path / "e")
     assert b.backend == "dask" and b.n_hits == a.n_hits
-    _same(out, tmp_path / "e")
+    assert_same_outputs(out, tmp_path / "e")
     with pytest.raises(ParameterError, match="scheduler"):
-        _run(recs[:1], tmp_path / "x", scheduler="tcp://127.0.0.1:9", scheduler_file=sf)
+        run_stand_in(recs[:1], tmp_path / "x", scheduler="tcp://127.0.0.1:9", scheduler_file=sf)
 
 
 def test_killed_worker_mid_batch_gives_the_same_tables(cluster, recs, reference, tmp_path):
@@ -128,13 +114,13 @@ def test_killed_worker_mid_batch_gives_the_same_tables(cluster, recs, reference,
 
     th = threading.Thread(target=killer, daemon=True)
     th.start()
-    summary = _run(recs, tmp_path, scheduler=cluster, task=slow_threshold_hits)
+    summary = run_stand_in(recs, tmp_path, scheduler=cluster, task=slow_threshold_hits)
     th.join()
     assert killed.is_set()
     assert summary.n_failed == 0 and summary.n_files == N_FILES
     assert len(list(parts.glob("*.parquet"))) == N_FILES
     # the slow task computes the same hits as the plain one: byte-identical tables
-    _same(tmp_path, reference)
+    assert_same_outputs(tmp_path, reference)
     _wait_workers(cluster)  # the nanny restarted the victim
     assert victim not in cluster.run(os.getpid).values()
 
@@ -148,7 +134,7 @@ def test_real_chain_two_workers_same_bytes(cluster, recs, tmp_path):
     dist = process(files, tmp_path / "b", task=detect_file, window=0.01, progress=False,
                    scheduler=cluster)
     assert local.n_hits == dist.n_hits > 0 and dist.backend == "dask"
-    _same(tmp_path / "a", tmp_path / "b")
+    assert_same_outputs(tmp_path / "a", tmp_path / "b")
 
 
 def test_sweep_on_two_workers_matches_in_process(cluster, tmp_path):
@@ -186,7 +172,7 @@ def test_input_that_kills_its_worker_is_listed_and_the_rest_completes(
     # (the scheduler lives in this process: set its attribute for this test only)
     cluster.cluster.scheduler.allowed_failures = 0
     try:
-        summary = _run(recs, tmp_path, scheduler=cluster, task=crash_task)
+        summary = run_stand_in(recs, tmp_path, scheduler=cluster, task=crash_task)
     finally:
         cluster.cluster.scheduler.allowed_failures = 1
     assert summary.n_failed == 1 and summary.exit_code == 3
