@@ -39,12 +39,14 @@ from aekit import __version__
 from aekit.batch_exec import Executor
 from aekit.batch_parts import (
     clean_stale_tmp,
-    merge_parts,
+    merge_read_parts,
     part_is_valid,
     part_key,
     part_path,
+    read_parts,
     write_part,
 )
+from aekit.batch_timebase import extent_ns, iso_ns, split_time_base
 from aekit.errors import InputError, NotAvailableError, OutputError, ParameterError
 from aekit.tables import versions, write_json, write_table
 
@@ -286,6 +288,34 @@ def _events_and_activity(
     return events, activity
 
 
+def _drop_far_off_inputs(specs: list[dict[str, Any]], parts: list[tuple[pd.DataFrame, Any]],
+                         results: dict[str, dict[str, Any]], window: float) -> None:
+    """Mark inputs whose times lie outside the batch's one time base as failed.
+
+    A corrupted start date in one file would otherwise ask the activity step for ~1e8
+    windows and stop the whole batch (see :mod:`aekit.batch_timebase`); its part stays on
+    disk, so the file is dropped again, cheaply, by a rerun.
+    """
+    extents = [extent_ns(df["onset_ns"].to_numpy() if "onset_ns" in df.columns and len(df)
+                         else np.zeros(0, np.int64), t0) for df, t0 in parts]
+    max_span_s = MAX_WINDOWS * window
+    split = split_time_base(extents, max_span_s, names=[s["file"] for s in specs])
+    n_kept = int(split.keep.sum())
+    for s, ext, kept in zip(specs, extents, split.keep, strict=True):
+        if kept:
+            continue
+        off_s = max(split.lo_ns - ext[0], ext[1] - split.hi_ns) / 1e9
+        results[s["file"]] = {
+            "file": s["file"], "status": "failed", "attempts": 1, "error_type": "InputError",
+            "message": (
+                f"{s['file']}: time base: its times ({iso_ns(ext[0])} to {iso_ns(ext[1])}) "
+                f"lie {off_s:.3g} s outside the span of the other {n_kept} inputs, more than "
+                f"{MAX_WINDOWS:.0e} activity windows of {window:g} s; a corrupted start time? "
+                "(left out of the merge)"
+            ),
+        }
+
+
 def _empty_events_activity() -> tuple[pd.DataFrame, pd.DataFrame]:
     events = pd.DataFrame(
         {c: pd.Series(dtype=d) for c, d in (
@@ -413,7 +443,11 @@ def process(
             results[r["file"]] = r
     n_resumed = sum(1 for r in results.values() if r["status"] == "ok" and not r["computed"])
 
-    ok_parts = [s["part"] for s in specs if results[s["file"]]["status"] == "ok"]
+    ok_specs = [s for s in specs if results[s["file"]]["status"] == "ok"]
+    parts = read_parts([s["part"] for s in ok_specs])
+    _drop_far_off_inputs(ok_specs, parts, results, window)
+    parts = [p for s, p in zip(ok_specs, parts, strict=True)
+             if results[s["file"]]["status"] == "ok"]
     failed = [results[str(f)] for f in files if results[str(f)]["status"] != "ok"]
     failures = pd.DataFrame(
         {
@@ -424,7 +458,7 @@ def process(
         }
     )
 
-    hits, run_t0_ns = merge_parts(ok_parts)
+    hits, run_t0_ns = merge_read_parts(parts)
     if len(hits) == 0:
         try:
             events, activity = post(hits, window, load)

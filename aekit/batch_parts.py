@@ -28,9 +28,11 @@ __all__ = [
     "PART_FORMAT",
     "clean_stale_tmp",
     "merge_parts",
+    "merge_read_parts",
     "part_is_valid",
     "part_key",
     "part_path",
+    "read_parts",
     "write_part",
 ]
 
@@ -109,23 +111,22 @@ def _concat(frames: list[pd.DataFrame]) -> pd.DataFrame:
     return pd.concat(nonempty, ignore_index=True)
 
 
-def merge_parts(paths: Sequence[str | os.PathLike[str]]) -> tuple[pd.DataFrame, int | None]:
-    """Concatenate parts (given in input order) and sort them into time order.
-
-    Returns the merged hits and the run start ``run_t0_ns`` (minimum t0 over the parts, or
-    None). ``onset_s`` is recomputed against the run start, as the time convention asks:
-    ``onset_s = (onset_ns - run_t0_ns) / 1e9``, so it is the same whatever the file split.
-    """
-    frames: list[pd.DataFrame] = []
-    t0s: list[int] = []
+def read_parts(paths: Sequence[str | os.PathLike[str]]) -> list[tuple[pd.DataFrame, int | None]]:
+    """Read parts (in the order given): per part its hits and its input's start ``t0_ns``."""
+    out = []
     for p in paths:
         df = read_table(p)
         t0 = (df.attrs.get("metadata", {}).get("part") or {}).get("t0_ns")
-        if t0 is not None:
-            t0s.append(int(t0))
         df.attrs = {}
-        frames.append(df)
-    hits = _concat(frames)
+        out.append((df, None if t0 is None else int(t0)))
+    return out
+
+
+def merge_read_parts(parts: Sequence[tuple[pd.DataFrame, int | None]]
+                     ) -> tuple[pd.DataFrame, int | None]:
+    """Merge parts from :func:`read_parts` into one time-ordered hits table (see merge_parts)."""
+    t0s = [t0 for _, t0 in parts if t0 is not None]
+    hits = _concat([df for df, _ in parts])
     run_t0 = min(t0s) if t0s else None
     if len(hits) and "onset_ns" in hits.columns:
         if run_t0 is not None:
@@ -135,6 +136,16 @@ def merge_parts(paths: Sequence[str | os.PathLike[str]]) -> tuple[pd.DataFrame, 
         order = [c for c in HIT_ORDER if c in hits.columns]
         hits = hits.sort_values(order, kind="stable", ignore_index=True)
     return hits, run_t0
+
+
+def merge_parts(paths: Sequence[str | os.PathLike[str]]) -> tuple[pd.DataFrame, int | None]:
+    """Concatenate parts (given in input order) and sort them into time order.
+
+    Returns the merged hits and the run start ``run_t0_ns`` (minimum t0 over the parts, or
+    None). ``onset_s`` is recomputed against the run start, as the time convention asks:
+    ``onset_s = (onset_ns - run_t0_ns) / 1e9``, so it is the same whatever the file split.
+    """
+    return merge_read_parts(read_parts(paths))
 
 
 def clean_stale_tmp(directory: str | os.PathLike[str]) -> int:
