@@ -35,6 +35,7 @@ from aekit.errors import ParameterError
 __all__ = [
     "EU_V2S",
     "HitSpans",
+    "RecordWork",
     "amplitude_db",
     "clipped",
     "counts",
@@ -45,6 +46,8 @@ __all__ = [
     "interpolated_peak",
     "noise_window_stop",
     "peak",
+    "record_features",
+    "record_noise_rms",
     "rise_time_s",
     "rms_v",
     "segment_features",
@@ -55,6 +58,7 @@ __all__ = [
 
 EU_V2S = 1e-14  # 1 energy unit (Vallen eu) in V^2 s
 _CHUNK = 1 << 18  # samples per block in segment_features
+RECORD_BLOCK = 1 << 18  # samples per block of records in the dense path (2 MB float64: in L2)
 _UV = 1e-6  # reference of dB_AE: 1 microvolt at the sensor
 
 
@@ -460,19 +464,21 @@ def clipped(
     has_run = np.bincount(h[ok], minlength=len(vi)) > 0
     cand = np.flatnonzero(has_run)
     if len(cand):
-        # distinct |v| levels, counted only for the few hits with a plateau
-        s, e = spans.first[vi[cand]], spans.last[vi[cand]]
-        n = e - s + 1
-        hv = np.repeat(np.arange(len(cand)), n)
-        av = np.abs(x[_ranges(s, e + 1)])
-        key = np.lexsort((av, hv))
-        hv, av = hv[key], av[key]
-        new = np.ones(len(av), dtype=bool)
-        new[1:] = (hv[1:] != hv[:-1]) | (av[1:] != av[:-1])
-        levels = np.bincount(hv[new], minlength=len(cand))
-        has_run[cand] = levels >= 256
+        has_run[cand] = _distinct_levels(x, spans.first[vi[cand]], spans.last[vi[cand]]) >= 256
     out[vi] = has_run
     return out
+
+
+def _distinct_levels(x: np.ndarray, s: np.ndarray, e: np.ndarray) -> np.ndarray:
+    """Number of distinct ``|v|`` values in each span [s, e] of ``x`` (for the few plateau hits)."""
+    n = e - s + 1
+    hv = np.repeat(np.arange(len(s)), n)
+    av = np.abs(x[_ranges(s, e + 1)])
+    key = np.lexsort((av, hv))
+    hv, av = hv[key], av[key]
+    new = np.ones(len(av), dtype=bool)
+    new[1:] = (hv[1:] != hv[:-1]) | (av[1:] != av[:-1])
+    return np.bincount(hv[new], minlength=len(s))
 
 
 def segment_features(
@@ -561,6 +567,210 @@ def segment_features(
         "snr_db": snr_db(pk_v, noise),
         "clipped": clipped(x, spans, sampled, clip),
     }
+
+
+# ----------------------------------------------------------------------------- dense records
+class RecordWork:
+    """Work buffers of :func:`record_features` for blocks of up to ``rows`` records of ``n``.
+
+    Allocated once per call of the caller and reused block after block: in this VM memory
+    never touched before costs ~2.6 ms/MB on first touch, reused memory ~0.2 ms/MB, so fresh
+    full-size temporaries per block would cost more than the arithmetic.
+    """
+
+    def __init__(self, rows: int, n: int) -> None:
+        self.rows, self.n = int(rows), int(n)
+        size = self.rows * self.n
+        self.x = np.empty(size)  # the records of a block, copied in by the caller
+        self.abs = np.empty(size + 1)  # |v|, plus one 0 so that end + 1 == size is valid
+        self.sq = np.empty(size + 1)  # v^2, kept for the noise RMS after the pick
+        self.e = np.empty(size, dtype=bool)  # |v| >= thr
+        self.p = np.empty(size, dtype=bool)  # v >= +thr
+        self.d = np.empty(size, dtype=bool)  # rising edges of p
+
+    def block(self, m: int) -> np.ndarray:
+        """The (m, n) record buffer of a block (m <= rows)."""
+        return self.x[: m * self.n].reshape(m, self.n)
+
+
+def _rows(buf: np.ndarray, m: int, n: int) -> np.ndarray:
+    return buf[: m * n].reshape(m, n)
+
+
+def _last_true(e: np.ndarray) -> np.ndarray:
+    """Index of the last True in each row of a C-contiguous bool array (row of no True: n-1)."""
+    m, n = e.shape
+    if n % 8 or n < 8:
+        return n - 1 - e[:, ::-1].argmax(axis=1)
+    # 8 bytes per word: find the last non-zero word (8x less data), then the byte in it
+    nz = e.view(np.uint64) != 0
+    w = nz.shape[1] - 1 - nz[:, ::-1].argmax(axis=1)
+    cols = 8 * w[:, None] + np.arange(8)[None, :]
+    byte = 7 - e[np.arange(m)[:, None], cols][:, ::-1].argmax(axis=1)
+    return 8 * w + byte
+
+
+def _row_counts(d: np.ndarray) -> np.ndarray:
+    """Number of True per row of a C-contiguous bool array (int64)."""
+    if d.shape[1] % 8 == 0:
+        # each byte is 0 or 1: the popcount of a word is the number of True bytes in it
+        return np.add.reduce(np.bitwise_count(d.view(np.uint64)), axis=1, dtype=np.int64)
+    return np.count_nonzero(d, axis=1).astype(np.int64)
+
+
+def record_features(
+    X: np.ndarray,
+    fs: float,
+    threshold_v: float | np.ndarray,
+    *,
+    hdt_samples: float = np.inf,
+    pdt_samples: float = np.inf,
+    interpolate: bool = False,
+    clip_v: float | np.ndarray | None = None,
+    work: RecordWork | None = None,
+) -> dict[str, np.ndarray]:
+    """Features of the first hit of each row of a 2-D block of equal-length records.
+
+    The same definitions and results as :func:`segment_features` on the flattened rows (one
+    window per row), computed row-wise on the dense block: on triggered records about half of
+    the samples exceed the threshold, so the sparse machinery (index arrays over the
+    exceedances) costs more than a few passes over the block. A hit ends at the last
+    exceedance of its row unless a gap between exceedances may exceed HDT (``last - first >
+    HDT``), and its PDT peak is the row's maximum unless a gap between running maxima may
+    exceed PDT (``argmax - first > PDT``); the rare rows where either can happen are measured
+    by :func:`segment_features`. The PDT peak of the other rows is the earliest maximum
+    (exact comparisons; the sparse path compares scaled keys, equal unless two |v| differ by
+    less than ~1e-14 relative).
+
+    Parameters
+    ----------
+    X : ndarray, shape (m, n)
+        Records in volts (C-contiguous float64).
+    fs : float
+        Sampling rate, Hz.
+    threshold_v : float or ndarray
+        Threshold per record (V), > 0.
+    hdt_samples, pdt_samples : float
+        Hit and peak definition times in samples.
+    interpolate : bool
+        Band-limited peak interpolation (:func:`interpolated_peak`).
+    clip_v : float or ndarray, optional
+        Full scale (V) for the ``clipped`` flag, else the plateau rule of :func:`clipped`.
+    work : RecordWork, optional
+        Buffers to reuse (allocated here when not given). ``work.sq`` holds ``X**2`` on
+        return, for :func:`record_noise_rms`.
+
+    Returns
+    -------
+    dict
+        The keys of :func:`segment_features`; ``first``, ``last`` and ``peak`` are sample
+        indices in the row (-1 without a hit); ``rms_noise_v`` and ``snr_db`` are NaN.
+    """
+    X = np.ascontiguousarray(X, dtype=np.float64)
+    m, n = X.shape
+    if work is None or work.n != n or work.rows < m:
+        work = RecordWork(max(m, 1), n)
+    thr = np.ascontiguousarray(np.broadcast_to(np.asarray(threshold_v, float), (m,)))
+    clip = None if clip_v is None else np.broadcast_to(np.asarray(clip_v, float), (m,))
+    # a scalar comparison is ~6x faster than one against a column of thresholds
+    t_cmp = thr[0] if m and bool(np.all(thr == thr[0])) else thr[:, None]
+    r = np.arange(m)
+    A = np.abs(X, out=_rows(work.abs, m, n))
+    work.abs[m * n] = 0.0
+    E = np.greater_equal(A, t_cmp, out=_rows(work.e, m, n))
+    first = E.argmax(axis=1)
+    has = E[r, first] if m else np.zeros(0, bool)
+    last = _last_true(E)
+    g = A.argmax(axis=1)  # earliest maximum of the row
+    pk_v = A[r, g]
+    hard = has & ((last - first > hdt_samples) | (g - first > pdt_samples))
+    dense = has & ~hard
+    # counts: runs of v >= +thr in the row (outside the hit no sample reaches the threshold)
+    P = np.greater_equal(X, t_cmp, out=_rows(work.p, m, n))
+    D = _rows(work.d, m, n)
+    np.greater(P[:, 1:], P[:, :-1], out=D[:, :-1])
+    D[:, -1] = False
+    cnt = _row_counts(D) + P[:, 0]
+    # energy and signal strength: sums over [first, last], pairwise per span as reduceat does
+    S = np.square(X, out=_rows(work.sq, m, n))
+    work.sq[m * n] = 0.0
+    di = np.flatnonzero(dense)
+    idx = np.empty(2 * len(di), np.int64)
+    idx[0::2] = di * n + first[di]
+    idx[1::2] = di * n + last[di] + 1
+    energy = np.full(m, np.nan)
+    strength = np.full(m, np.nan)
+    if len(di):
+        energy[di] = np.add.reduceat(work.sq, idx)[0::2]
+        strength[di] = np.add.reduceat(work.abs, idx)[0::2]
+    energy /= fs * EU_V2S
+    strength /= fs
+    del S
+    # clipping: the row maximum is the hit's maximum (dense rows), or a plateau at the peak
+    clip_flag = np.zeros(m, dtype=bool)
+    if clip is not None:
+        clip_flag[di] = pk_v[di] >= clip[di]
+    elif len(di):
+        at = np.flatnonzero(np.where(dense, pk_v, np.inf)[:, None] == A)
+        run3 = np.flatnonzero((at[2:] - at[:-2] == 2) & (at[2:] // n == at[:-2] // n))
+        cand = np.unique(at[run3] // n)
+        if len(cand):
+            lv = _distinct_levels(X.ravel(), cand * n + first[cand], cand * n + last[cand])
+            clip_flag[cand] = lv >= 256
+    sampled = np.where(has, pk_v, np.nan)
+    amp = sampled
+    if interpolate:
+        pi = np.where(dense, r * n + g, -1)
+        amp = interpolated_peak(X.ravel(), pi, r * n, r * n + n - 1)
+    out = {
+        "first": np.where(has, first, -1),
+        "last": np.where(has, last, -1),
+        "peak": np.where(has, g, -1),
+        "amplitude_v": amp,
+        "energy_eu": energy,
+        "signal_strength_vs": strength,
+        "counts": np.where(dense, cnt, 0),
+        "clipped": clip_flag,
+    }
+    hi = np.flatnonzero(hard)
+    if len(hi):  # gaps that HDT or PDT may cut: the general (sparse) path for these rows
+        s0 = np.arange(len(hi), dtype=np.int64) * n
+        sub = segment_features(
+            X[hi].ravel(), fs, thr[hi], s0, s0 + n, hdt_samples=hdt_samples,
+            pdt_samples=pdt_samples, interpolate=interpolate,
+            clip_v=None if clip is None else clip[hi],
+        )
+        for key in ("first", "last", "peak"):
+            out[key][hi] = np.where(sub[key] >= 0, sub[key] - s0, -1)
+        for key in ("amplitude_v", "energy_eu", "signal_strength_vs", "counts", "clipped"):
+            out[key][hi] = sub[key]
+    f, la, pk = out["first"], out["last"], out["peak"]
+    out["amplitude_db"] = amplitude_db(out["amplitude_v"])
+    out["duration_s"] = np.where(has, duration_s(f, la, fs), np.nan)
+    out["rise_time_s"] = np.where(has, rise_time_s(f, pk, fs), np.nan)
+    out["rms_noise_v"] = np.full(m, np.nan)
+    out["snr_db"] = np.full(m, np.nan)
+    return out
+
+
+def record_noise_rms(
+    work: RecordWork, m: int, stop: np.ndarray, min_samples: int = 8
+) -> np.ndarray:
+    """RMS (V) of ``[0, stop)`` of each row of the block last given to :func:`record_features`.
+
+    Uses the squares kept in ``work.sq``; rows with fewer than ``min_samples`` samples give NaN
+    (as :func:`rms_v`, with the same sums).
+    """
+    n = work.n
+    stop = np.minimum(np.asarray(stop, np.int64), n)
+    out = np.full(m, np.nan)
+    ok = np.flatnonzero(stop >= min_samples)
+    if len(ok):
+        idx = np.empty(2 * len(ok), np.int64)
+        idx[0::2] = ok * n
+        idx[1::2] = ok * n + stop[ok]
+        out[ok] = np.sqrt(np.add.reduceat(work.sq, idx)[0::2] / stop[ok])
+    return out
 
 
 def noise_window_stop(

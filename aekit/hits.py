@@ -28,11 +28,14 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
+from obspy.core import AttribDict
 
 from aekit.errors import InputError, ParameterError
 from aekit.features import (
     _CHUNK,
+    RECORD_BLOCK,
     HitSpans,
+    RecordWork,
     _ranges,
     _seg_sum,
     amplitude_db,
@@ -43,6 +46,8 @@ from aekit.features import (
     interpolated_peak,
     noise_window_stop,
     peak,
+    record_features,
+    record_noise_rms,
     rise_time_s,
     rms_v,
     segment_features,
@@ -75,12 +80,19 @@ HIT_COLUMNS = [
 ]
 
 _FALLBACK = "exceedance"  # first |v| >= thr (hardware trigger): no picker, or a failed pick
+# equal-length records go through the dense block path (False: the flat segment path, which
+# the tests use as the reference)
+_DENSE_RECORDS = True
 
 
 # ----------------------------------------------------------------------------- trace metadata
 def _meta(tr: Any, index: int) -> dict[str, Any]:
     """The stats.aekit fields of the shared convention, with defaults for plain ObsPy traces."""
     ae = tr.stats.get("aekit", None) or {}
+    if isinstance(ae, AttribDict):
+        # an AttribDict keeps its items in __dict__: plain dict look-ups, ~3x faster than
+        # its Mapping get (this runs once per record: 8000 times per triggered file)
+        ae = ae.__dict__
     start_ns = ae.get("start_ns", None)
     if start_ns is None:
         start_ns = int(tr.stats.starttime.ns)
@@ -461,6 +473,9 @@ def _triggered_hits(
 ) -> dict[str, np.ndarray]:
     """All records of one sampling rate, concatenated into one flat array of segments."""
     lengths = np.array([len(t[0]) for t in traces], np.int64)
+    if _DENSE_RECORDS and len(lengths) and bool(np.all(lengths == lengths[0])):
+        return _triggered_dense(traces, fs, hdt=hdt, pdt=pdt, picker=picker, options=options,
+                                interpolate=interpolate, clip_v=clip_v)
     start = np.cumsum(lengths) - lengths
     x = np.concatenate([t[0] for t in traces]) if traces else np.zeros(0)
     thr = np.array([t[2] for t in traces], float)
@@ -512,6 +527,76 @@ def _triggered_hits(
     f["threshold_v"] = thr
     f["fs"] = np.full(len(traces), fs)
     return {k: v[has] for k, v in f.items()}
+
+
+def _triggered_dense(
+    traces: list[tuple[np.ndarray, dict[str, Any], float]],
+    fs: float,
+    *,
+    hdt: float,
+    pdt: float,
+    picker: str,
+    options: Mapping[str, Any],
+    interpolate: bool,
+    clip_v: float | None,
+) -> dict[str, np.ndarray]:
+    """Equal-length records, block after block of ~RECORD_BLOCK samples.
+
+    Each block is copied into one reused buffer, measured row-wise
+    (:func:`aekit.features.record_features`), picked (one 2-D call) and its noise RMS taken
+    from the squares already computed, while it is in cache; no full-size array of all
+    records is built (26 MB of fresh memory per 800 records of 4096 samples). Results are
+    those of the flat path (features, picks and noise are per row; the picker gives each row
+    the same onset whatever the other rows of the call are).
+    """
+    m, n = len(traces), len(traces[0][0])
+    rows = max(1, min(m, RECORD_BLOCK // n))
+    work = RecordWork(rows, n)
+    thr = np.array([t[2] for t in traces], float)
+    pre = np.array([t[1]["pretrigger"] for t in traces], np.int64)
+    clip: float | np.ndarray | None = clip_v
+    if clip is None:
+        cl = [t[1]["clip_v"] for t in traces]
+        clip = None if any(c is None for c in cl) else np.asarray(cl, float)
+    parts: list[dict[str, np.ndarray]] = []
+    for b0 in range(0, m, rows):
+        b1 = min(b0 + rows, m)
+        mb = b1 - b0
+        X = work.block(mb)
+        for i in range(mb):  # a loop over records (copy into the block), not over samples
+            X[i] = traces[b0 + i][0]
+        f = record_features(
+            X, fs, thr[b0:b1], hdt_samples=hdt, pdt_samples=pdt, interpolate=interpolate,
+            clip_v=clip if clip is None or np.ndim(clip) == 0 else clip[b0:b1], work=work,
+        )
+        first = f["first"]
+        has = first >= 0
+        onset = first.astype(float)
+        quality = np.full(mb, np.nan)
+        used = np.full(mb, _FALLBACK, dtype=object)
+        if picker != _FALLBACK and has.any():
+            hr = np.flatnonzero(has)
+            on, q = _pick(X if len(hr) == mb else X[hr], fs, picker, options)
+            good = np.isfinite(on)
+            onset[hr[good]] = on[good]
+            quality[hr[good]] = q[good]
+            used[hr[good]] = picker
+        stop = noise_window_stop(first, np.full(mb, n), pre[b0:b1], onset)
+        f["rms_noise_v"] = record_noise_rms(work, mb, stop)
+        f["snr_db"] = snr_db(f["amplitude_v"], f["rms_noise_v"])
+        f["onset_sample"] = onset
+        f["pick_quality"] = quality
+        f["picker"] = used
+        parts.append({k: v[has] for k, v in f.items()})
+        parts[-1]["_row"] = np.flatnonzero(has) + b0
+    row = np.concatenate([p["_row"] for p in parts])
+    out = {k: np.concatenate([p[k] for p in parts]) for k in parts[0] if k != "_row"}
+    for key in ("file", "channel", "record", "start_ns"):
+        col = [traces[i][1][key] for i in row]
+        out[key] = np.array(col, dtype=object if key == "file" else np.int64)
+    out["threshold_v"] = thr[row]
+    out["fs"] = np.full(len(row), fs)
+    return out
 
 
 # ----------------------------------------------------------------------------- public
