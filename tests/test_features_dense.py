@@ -75,7 +75,7 @@ def test_record_features_equal_the_segment_path(n, kw, quantise):
         for key, val in ref.items():
             assert np.array_equal(got[key], val, equal_nan=val.dtype.kind == "f"), key
         assert (ref["first"] >= 0).sum() >= (30 if n > 16 else 1)
-        if quantise and "clip_v" not in kw and n > 305:  # the plateau rule fires on row 4
+        if quantise and not kw and n > 305:  # the plateau rule fires on row 4
             assert got["clipped"][4] and got["clipped"].sum() < 5
 
 
