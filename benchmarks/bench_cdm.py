@@ -31,9 +31,14 @@ DOCS = Path(__file__).resolve().parent.parent / "docs"
 
 
 def _best(fn, repeat: int, cpu: bool = False):
-    """Best wall time of ``repeat`` calls (and best process CPU time when ``cpu``)."""
+    """Best wall time of ``repeat`` calls (and best process CPU time when ``cpu``).
+
+    The previous result is dropped before each call, so a call reuses the memory of the
+    last one (steady state) instead of holding two catalogs at once.
+    """
     best, best_cpu, out = math.inf, math.inf, None
     for _ in range(repeat):
+        out = None
         t0, c0 = time.perf_counter(), time.process_time()
         out = fn()
         best = min(best, time.perf_counter() - t0)
@@ -52,9 +57,9 @@ def bench_throughput(n0s: list[int], repeat: int) -> list[dict]:
             _order, eps = time_order(ev["eps"], return_sorted=True)
             return eps.size
 
-        t_s, c_s, n = _best(sampler, repeat, cpu=True)
-        t_f, c_f, df = _best(lambda p=p: cdm.simulate(p, 0.1, seed=1), max(1, repeat - 1),
-                             cpu=True)
+        t_s, c_s, n = _best(sampler, repeat if n0 >= 1_000_000 else 2 * repeat, cpu=True)
+        t_f, c_f, df = _best(lambda p=p: cdm.simulate(p, 0.1, seed=1),
+                             repeat if n0 >= 1_000_000 else 2 * repeat, cpu=True)
         rows.append({"N0": n0, "K": 1000, "events": int(n), "sampler_s": t_s,
                      "sampler_cpu_s": c_s, "sampler_events_per_s": n / t_s,
                      "sampler_events_per_cpu_s": n / c_s, "simulate_s": t_f,
@@ -64,6 +69,55 @@ def bench_throughput(n0s: list[int], repeat: int) -> list[dict]:
               f"({n / c_s / 1e6:.2f} M/s CPU), simulate {len(df) / t_f / 1e6:.2f} M/s wall "
               f"({len(df) / c_f / 1e6:.2f} M/s CPU)")
     return rows
+
+
+_FRESH = r"""
+import json, sys, time
+import numpy as np
+import cdm
+
+def touch_ms_per_mb(mb):
+    t = time.perf_counter()
+    a = np.empty(mb * 2**17)
+    a.fill(1.0)
+    return (time.perf_counter() - t) * 1e3 / mb, a
+
+cdm.simulate(cdm.Params.preset("paper", N0=1000, K=1000), 0.1, seed=1)  # imports, caches
+n0 = int(sys.argv[1])
+p = cdm.Params.preset("paper", N0=n0, K=1000)
+t0, c0 = time.perf_counter(), time.process_time()
+df = cdm.simulate(p, 0.1, seed=1)
+first, first_cpu = time.perf_counter() - t0, time.process_time() - c0
+nbytes, events = int(df.memory_usage(index=False).sum()), len(df)
+del df
+fresh, keep = touch_ms_per_mb(256)  # memory this process never touched
+del keep
+reused, keep = touch_ms_per_mb(256)  # the same pages again, just freed
+print(json.dumps({"first_s": first, "first_cpu_s": first_cpu, "catalog_bytes": nbytes,
+                  "events": events, "events_per_s": events / first,
+                  "fresh_touch_ms_per_mb": fresh, "reused_touch_ms_per_mb": reused}))
+"""
+
+
+def bench_first_call(n0: int) -> dict:
+    """cdm.simulate called once in a fresh process (imports warmed on a tiny run).
+
+    On this VM memory a process has never touched costs ~10x more to fault in than memory
+    it reuses; a big catalog's first call pays that for all of its columns. The same process
+    measures both touch costs so the JSON says how much of the first call it explains.
+    """
+    import json
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, "-c", _FRESH, str(n0)], capture_output=True,
+                         text=True, check=True)
+    r = json.loads(out.stdout.strip().splitlines()[-1])
+    r["N0"] = n0
+    print(f"first call in a fresh process, N0={n0}: {r['first_s']:.2f} s; catalog "
+          f"{r['catalog_bytes'] / 2**20:.0f} MB; first touch {r['fresh_touch_ms_per_mb']:.2f} "
+          f"ms/MB vs reused {r['reused_touch_ms_per_mb']:.2f} ms/MB")
+    return r
 
 
 def _exact_mean_size(p: cdm.Params, eps_max: float) -> float:
@@ -108,11 +162,15 @@ def bench_ratio(n0: int, repeat: int, eps_max: float = 0.1, d_eps: float = 1e-5)
     t0 = time.perf_counter()
     run_stepped(p, b, eps_max, np.random.default_rng(2), d_eps)
     t_step = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    cdm.simulate(p, eps_max, seed=2, method="stepped", d_eps=d_eps)
+    t_step_sim = time.perf_counter() - t0
     out = {"N0": n0, "eps_max": eps_max, "d_eps": d_eps, "records_engine_s": t_rec,
            "records_simulate_s": t_sim, "stepped_engine_s": t_step,
-           "ratio_engine": t_step / t_rec, "ratio_simulate": t_step / t_sim}
+           "stepped_simulate_s": t_step_sim, "ratio_engine": t_step / t_rec,
+           "ratio_simulate": t_step_sim / t_sim}
     print(f"records vs stepped (d_eps={d_eps:g}, N0={n0}): engine x{t_step / t_rec:.0f}, "
-          f"full simulate x{t_step / t_sim:.0f}")
+          f"full catalog (simulate vs simulate method='stepped') x{t_step_sim / t_sim:.0f}")
     return out
 
 
@@ -161,6 +219,10 @@ def plot(res: dict, path: Path) -> None:
                  label="same, per wall s (shared machine)")
     ax[0].loglog(n0, [r["simulate_events_per_cpu_s"] for r in t], "s--", color="C1",
                  label="cdm.simulate DataFrame, per CPU s")
+    fc = res.get("first_call")
+    if fc:
+        ax[0].loglog(fc["N0"], fc["events_per_s"], "x", color="C3", ms=10,
+                     label="cdm.simulate, first call in a fresh process (wall)")
     ax[0].axhline(5e6, color="k", lw=0.8, ls=":", label="target 5e6 events/s")
     ax[0].set_xlabel("N0 (lines), K = 1000")
     ax[0].set_ylabel("throughput (events / s, one core)")
@@ -216,6 +278,13 @@ def tables_markdown(r: dict) -> str:
                    f" | {t['sampler_events_per_s'] / 1e6:.1f} M | "
                    f"{t['simulate_events_per_cpu_s'] / 1e6:.1f} M | "
                    f"{t['simulate_events_per_s'] / 1e6:.1f} M |")
+    fc = r.get("first_call")
+    if fc:
+        out += ["", f"First call in a fresh process (N0 = {fc['N0']:,}): {fc['first_s']:.2f} s "
+                f"wall = {fc['events_per_s'] / 1e6:.1f} M events/s for a "
+                f"{fc['catalog_bytes'] / 2**20:.0f} MB catalog; first touch of memory "
+                f"{fc['fresh_touch_ms_per_mb']:.2f} ms/MB, reused "
+                f"{fc['reused_touch_ms_per_mb']:.2f} ms/MB."]
     e = r["engines"]
     out += ["", f"Engines, paper preset, N0 = {e[0]['N0']:,}, eps_max = 0.1, exact mean size "
             f"{e[0]['exact_mean_size']:.4f}:", "",
@@ -225,10 +294,12 @@ def tables_markdown(r: dict) -> str:
         out.append(f"| {lab} | {x['time_s']:.3f} | {x['events']:,} | {100 * x['bias']:+.2f} % "
                    f"± {100 * x['bias_se']:.2f} % |")
     out += ["", "| N0 | records engine (s) | stepped engine, d_eps 1e-5 (s) | ratio engines | "
-            "records full simulate (s) | ratio full |", "|---|---|---|---|---|---|"]
+            "simulate records (s) | simulate stepped (s) | ratio catalogs |",
+            "|---|---|---|---|---|---|---|"]
     for x in r["ratio_1e-5"]:
         out.append(f"| {x['N0']:,} | {x['records_engine_s']:.2e} | {x['stepped_engine_s']:.2f} | "
                    f"{x['ratio_engine']:.0f} | {x['records_simulate_s']:.2e} | "
+                   f"{x.get('stepped_simulate_s', float('nan')):.2f} | "
                    f"{x['ratio_simulate']:.0f} |")
     out += ["", "| preset | step | time (ms) | max rel error |", "|---|---|---|---|"]
     for x in r["integrator"]:
@@ -252,7 +323,9 @@ def main(argv: list[str] | None = None) -> dict:
                                        [10_000, 100_000, 1_000_000], repeat=2 if quick else 3),
         "engines": bench_engines(20_000 if quick else 100_000,
                                  [1e-3, 3e-4, 1e-4] if quick else [1e-3, 3e-4, 1e-4, 3e-5]),
-        "ratio_1e-5": [bench_ratio(n, repeat=5) for n in ([784] if quick else [784, 10_000])],
+        "first_call": bench_first_call(100_000 if quick else 1_000_000),
+        "ratio_1e-5": [bench_ratio(n, repeat=30 if n < 5000 else 5) for n in
+                       ([784] if quick else [784, 10_000, 100_000])],
         "integrator": bench_integrator(
             [("paper", cdm.Params.preset("paper")),
              ("literal", cdm.Params.preset("literal"))],

@@ -86,7 +86,54 @@ def run_records(params: Any, births: np.ndarray, eps_max: float, rng: np.random.
     born = np.flatnonzero(births < eps_max)
     parts = [_records_block(params, births, born[i:i + _BLOCK], eps_max, rng)
              for i in range(0, max(born.size, 1), _BLOCK)]
+    if len(parts) == 1:
+        return parts[0]
     return {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}
+
+
+class _ExpPool:
+    """Exp(1) variates drawn in bulk and handed out as slices.
+
+    One generator call costs ~2 us whatever its size; the records sampler needs two small
+    batches per round, so for small catalogs the calls, not the variates, would dominate.
+    """
+
+    def __init__(self, rng: np.random.Generator, size: int) -> None:
+        self._rng, self._size = rng, max(int(size), 64)
+        self._buf, self._pos = np.empty(0), 0
+
+    def take(self, k: int) -> np.ndarray:
+        if self._pos + k > self._buf.size:
+            self._buf = self._rng.standard_exponential(max(k, self._size))
+            self._pos = 0
+        self._pos += k
+        return self._buf[self._pos - k:self._pos]
+
+
+def _log1mexp(L: np.ndarray, small_left: bool = True) -> tuple[np.ndarray, bool]:
+    """-ln(1 - exp(-L)) > 0 for L > 0, and whether any L < ln 2 was seen.
+
+    Two branches keep it accurate (and non-zero) for small and for large L alike; the second
+    is skipped once no L < ln 2 is left (a line's L only grows).
+    """
+    rate = np.exp(-L)
+    np.negative(np.log1p(-rate, out=rate), out=rate)
+    if small_left:
+        small = L < _LN2
+        if small.any():
+            rate[small] = -np.log(-np.expm1(-L[small]))
+        else:
+            small_left = False
+    return rate, small_left
+
+
+def _check_runaway(n_after: np.ndarray) -> None:
+    """K = inf only: refuse counts beyond 2^62 (float draws lose integer exactness)."""
+    if not (n_after < _KMAX_INT).all():
+        raise NumericalError(
+            "K = inf: a line restructures more than 2^62 times before eps_max; "
+            "lower eps_max (below eps_c) or give a finite K"
+        )
 
 
 def _records_block(params: Any, births: np.ndarray, line: np.ndarray, eps_max: float,
@@ -95,40 +142,34 @@ def _records_block(params: Any, births: np.ndarray, line: np.ndarray, eps_max: f
     K = float(params.K)
     Lmax = _hazard_budget(params, eps_max - births[line]) if math.isfinite(eps_max) \
         else np.full(line.size, np.inf)
-    L = rng.standard_exponential(line.size)  # first draw is the first record
+    pool = _ExpPool(rng, 8 * line.size)
+    L = pool.take(line.size).copy()  # first draw is the first record
     n = np.zeros(line.size)  # draws so far = restructurings before the event (float: exact)
     keep = Lmax >= L
     line, L, n, Lmax = line[keep], L[keep], n[keep], Lmax[keep]
     out_line, out_L, out_k, out_s = [line[:0]], [L[:0]], [n[:0]], [n[:0]]
-    while line.size:
-        # -ln(1 - w) > 0, w = exp(-L) = P(next draw > L); the two-branch log1mexp keeps it
-        # accurate (and non-zero) for small and for large L alike
-        with np.errstate(divide="ignore", over="ignore"):
-            rate = np.exp(-L)
-            np.negative(np.log1p(-rate, out=rate), out=rate)
-            small = L < _LN2  # mostly the first round only
-            if small.any():
-                rate[small] = -np.log(-np.expm1(-L[small]))
-            gap = rng.standard_exponential(line.size)
-            gap /= rate  # rate underflows to 0 only beyond L ~ 745: gap = inf, capped below
-        np.floor(gap, out=gap)
-        gap += 1.0
-        s = np.minimum(gap, K - n, out=gap)
-        if not math.isfinite(K) and not (n + s < _KMAX_INT).all():
-            raise NumericalError(
-                "K = inf: a line restructures more than 2^62 times before eps_max; "
-                "lower eps_max (below eps_c) or give a finite K"
-            )
-        out_line.append(line)
-        out_L.append(L)
-        out_k.append(n)
-        out_s.append(s)
-        n = n + s
-        L = L + rng.standard_exponential(line.size)
-        alive = Lmax >= L
-        if math.isfinite(K):
-            alive &= n < K
-        line, L, n, Lmax = line[alive], L[alive], n[alive], Lmax[alive]
+    small_left = True  # L < ln 2 needs the other branch of log1mexp; a line's L only grows
+    with np.errstate(divide="ignore", over="ignore"):
+        while line.size:
+            # -ln(1 - w) > 0, w = exp(-L) = P(next draw > L)
+            rate, small_left = _log1mexp(L, small_left)
+            # rate underflows to 0 only beyond L ~ 745: gap = inf, capped below
+            gap = np.divide(pool.take(line.size), rate)
+            np.floor(gap, out=gap)
+            gap += 1.0
+            s = np.minimum(gap, K - n, out=gap)
+            if not math.isfinite(K):
+                _check_runaway(n + s)
+            out_line.append(line)
+            out_L.append(L)
+            out_k.append(n)
+            out_s.append(s)
+            n = n + s
+            L = L + pool.take(line.size)
+            alive = Lmax >= L
+            if math.isfinite(K):
+                alive &= n < K
+            line, L, n, Lmax = line[alive], L[alive], n[alive], Lmax[alive]
     lines = np.concatenate(out_line)
     eps = _strain_from_hazard(params, np.concatenate(out_L))
     eps += births[lines]
