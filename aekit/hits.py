@@ -23,6 +23,7 @@ Times: ``onset_ns = start_ns + round(onset_sample * 1e9 / fs)`` (int64 ns, absol
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from typing import Any
 
@@ -55,7 +56,7 @@ from aekit.features import (
     snr_db,
 )
 
-__all__ = ["HIT_COLUMNS", "detect_hits", "hit_chain"]
+__all__ = ["HIT_COLUMNS", "detect_hits", "hit_chain", "spread_sample"]
 
 HIT_COLUMNS = [
     "file",
@@ -121,6 +122,7 @@ def _threshold(
     threshold_db: float | None,
     threshold_sigma: float,
     pretrigger: int,
+    sample: int | None = None,
 ) -> float:
     """Threshold in volts: argument, else dB_AE argument, else the recorder's, else k sigma."""
     if threshold_v is not None:
@@ -130,7 +132,9 @@ def _threshold(
     elif np.isfinite(meta["threshold_v"]) and meta["threshold_v"] > 0:
         thr = meta["threshold_v"]
     else:
-        thr = threshold_sigma * _noise_sigma(x, pretrigger, meta["layout"] == "triggered")
+        thr = threshold_sigma * _noise_sigma(
+            x, pretrigger, meta["layout"] == "triggered", sample
+        )
     if not (np.isfinite(thr) and thr > 0):
         raise InputError(
             f"{meta['file'] or 'trace'}: channel {meta['channel']}: no usable threshold "
@@ -203,17 +207,37 @@ def _abs_dev(x: np.ndarray) -> np.ndarray:
     return np.abs(p, out=p)
 
 
-def _noise_sigma(x: np.ndarray, pretrigger: int, triggered: bool) -> float:
+def spread_sample(x: np.ndarray, size: int) -> np.ndarray:
+    """About ``size`` samples of ``x`` spread evenly over it, in runs of 8 consecutive ones.
+
+    Runs of 8 float64 samples are 64-byte cache lines: the copy reads ~size/len(x) of the
+    trace's memory (a plain stride under 8 samples would read every line). Returns ``x``
+    itself when it is shorter than 2 x size.
+    """
+    n = len(x)
+    if n < 2 * size:
+        return x
+    rows = x[: n - n % 8].reshape(-1, 8)
+    step = rows.shape[0] // (size // 8)
+    return rows[::step][: size // 8].ravel()
+
+
+def _noise_sigma(
+    x: np.ndarray, pretrigger: int, triggered: bool, sample: int | None = None
+) -> float:
     """Robust noise sigma (V) of a trace for the automatic threshold.
 
     The pretrigger when it is known; else, for a continuous trace, the whole trace (bursts are
-    sparse and barely move the median); for a record without a known pretrigger the burst
+    sparse and barely move the median) or, with ``sample``, :func:`spread_sample` of it
+    (error bound in docs/features.md); for a record without a known pretrigger the burst
     fills most samples, so the quietest 256-sample block is used (for pure noise that minimum
     is ~15 % below sigma: the threshold errs low, where a triggered record tolerates it).
     """
     if pretrigger >= 16:
         return float(_mad_sigma(x[:pretrigger]))
     if not triggered or len(x) < 1024:
+        if sample is not None and not triggered:
+            return float(_mad_sigma(spread_sample(x, sample)))
         return float(_mad_sigma(x))
     bs = 256
     nb = len(x) // bs
@@ -296,11 +320,9 @@ def hit_chain(pos: np.ndarray, hdt: float, lockout: float) -> tuple[np.ndarray, 
 
 
 def _hits_of_trace(
-    x: np.ndarray, thr: float, hdt: float, lockout: float
+    pos: np.ndarray, hdt: float, lockout: float
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Exceedance positions of one trace and, per hit, its first/last index into them."""
-    # |v| >= thr as two comparisons: no float temporary of the trace (exact for thr > 0)
-    pos = np.flatnonzero((x >= thr) | (x <= -thr))
+    """Per hit of one trace (exceedance positions ``pos``), its first/last index into them."""
     j0, j1 = hit_chain(pos, hdt, lockout)
     return pos, j0, j1, pos[j0]
 
@@ -318,7 +340,7 @@ def _chunk_groups(lengths: np.ndarray) -> np.ndarray:
 
 
 def _continuous_batch(
-    items: list[tuple[np.ndarray, dict[str, Any], float, float | None]],
+    items: list[tuple[np.ndarray, dict[str, Any], float, float | None, np.ndarray]],
     fs: float,
     *,
     hdt: float,
@@ -344,8 +366,8 @@ def _continuous_batch(
     off = 0  # offset of the next trace's hit samples in the compact array
     nh = 0  # hits so far
     ng = 0  # peak groups so far
-    for t, (x, _meta_t, thr, clip) in enumerate(items):
-        pos, j0, j1, first = _hits_of_trace(x, thr, hdt, hdt + hlt)
+    for t, (x, _meta_t, _thr, clip, pos_t) in enumerate(items):
+        pos, j0, j1, first = _hits_of_trace(pos_t, hdt, hdt + hlt)
         last = pos[j1]
         n = last - first + 1
         rng_i = _ranges(first, last + 1)
@@ -427,7 +449,7 @@ def _continuous_batch(
     # pretrigger-like noise window: noise_n samples before the onset, after the previous hit
     noise_x, noise_n_ok, noise_ok = [], [], []
     stop_all = np.maximum(np.floor(onset).astype(np.int64), 0)
-    for t, (x, _meta_t, _thr, _clip) in enumerate(items):
+    for t, (x, _meta_t, _thr, _clip, _pos) in enumerate(items):
         sel = tr == t
         lt = last[sel]
         prev_end = np.concatenate([[-1], lt[:-1]]) + 1
@@ -616,6 +638,7 @@ def detect_hits(
     interpolate: bool = False,
     clip_v: float | None = None,
     picker_options: Mapping[str, Any] | None = None,
+    threshold_sample: int | None = None,
 ) -> pd.DataFrame:
     """Detect and measure hits in every trace of an ObsPy Stream.
 
@@ -654,6 +677,10 @@ def detect_hits(
         when every trace has it, else the plateau heuristic).
     picker_options : mapping, optional
         Keyword options passed to the picker.
+    threshold_sample : int, optional
+        For the automatic threshold of a continuous trace: take the MAD of about this many
+        samples spread over the trace (:func:`spread_sample`, runs of 8) instead of all of
+        them; None: the exact whole-trace MAD. Error bound in docs/features.md.
 
     Returns
     -------
@@ -670,6 +697,13 @@ def detect_hits(
         raise ParameterError(f"threshold_v: must be > 0 V, got {threshold_v!r}")
     if not threshold_sigma > 0:
         raise ParameterError(f"threshold_sigma: must be > 0, got {threshold_sigma!r}")
+    if threshold_sample is not None and not (
+        int(threshold_sample) == threshold_sample and threshold_sample >= 1024
+    ):
+        raise ParameterError(
+            f"threshold_sample: must be None or an integer >= 1024 samples, got "
+            f"{threshold_sample!r}"
+        )
     name = _picker_name(picker)
     options = dict(picker_options or {})
     metas = [_meta(tr, i) for i, tr in enumerate(stream)]
@@ -679,8 +713,9 @@ def detect_hits(
     triggered: dict[float, list[tuple[np.ndarray, dict[str, Any], float]]] = {}
     # consecutive continuous traces of one sampling rate are measured together (trace order,
     # hence the row order before the final sort, is kept)
-    batch: list[tuple[np.ndarray, dict[str, Any], float, float | None]] = []
+    batch: list[tuple[np.ndarray, dict[str, Any], float, float | None, np.ndarray]] = []
     batch_fs = 0.0
+    abs_buf = np.empty(0)
 
     def flush() -> None:
         if batch:
@@ -707,16 +742,26 @@ def detect_hits(
         x = np.asarray(tr.data, dtype=np.float64)
         if len(x) == 0:
             continue
-        # a finite sum proves every sample finite (NaN and inf propagate): one cheap pass
-        with np.errstate(over="ignore", invalid="ignore"):
-            all_finite = bool(np.isfinite(np.add.reduce(x))) or bool(np.isfinite(x).all())
+        if meta["layout"] == "triggered":
+            # a finite sum proves every sample finite (NaN and inf propagate): one cheap pass
+            with np.errstate(over="ignore", invalid="ignore"):
+                all_finite = bool(np.isfinite(np.add.reduce(x))) or bool(np.isfinite(x).all())
+        else:
+            # |v| once, into a reused buffer (no fresh 0.8 MB per trace): its maximum proves
+            # every sample finite (NaN and inf propagate through max), and the exceedances
+            # are read from it once the threshold is known (one pass instead of three)
+            if len(abs_buf) < len(x):
+                abs_buf = np.empty(len(x))
+            a = np.abs(x, out=abs_buf[: len(x)])
+            all_finite = math.isfinite(a.max())
         if not all_finite:
             bad = int(np.flatnonzero(~np.isfinite(x))[0])
             raise InputError(
                 f"{meta['file'] or tr.id}: channel {meta['channel']} record {meta['record']}: "
                 f"non-finite sample at index {bad}"
             )
-        thr = _threshold(meta, x, threshold_v, threshold_db, threshold_sigma, meta["pretrigger"])
+        thr = _threshold(meta, x, threshold_v, threshold_db, threshold_sigma, meta["pretrigger"],
+                         threshold_sample)
         full = clip_v if clip_v is not None else meta["clip_v"]
         arg = "threshold_v" if threshold_v is not None else "threshold_db"
         if full is not None and thr >= full and (threshold_v, threshold_db) != (None, None):
@@ -733,7 +778,8 @@ def detect_hits(
         if batch and fs != batch_fs:
             flush()
         batch_fs = fs
-        batch.append((x, meta, thr, full))
+        # |v| >= thr: the same samples as (x >= thr) | (x <= -thr), abs is exact
+        batch.append((x, meta, thr, full, np.flatnonzero(a >= thr)))
     flush()
     for fs, traces in triggered.items():
         f = _triggered_hits(
@@ -769,9 +815,12 @@ def _assemble(parts: list[dict[str, np.ndarray]], run_t0_ns: int) -> pd.DataFram
     col["record"] = col["record"].astype(np.int64)
     # stable sort by onset then channel (np.lexsort is stable; the last key is the primary)
     order = np.lexsort((col["channel"], onset_ns))
-    df = pd.DataFrame({k: col[k][order] for k in HIT_COLUMNS})
-    df["picker"] = df["picker"].astype(str)
-    return df
+    out = {k: col[k][order] for k in HIT_COLUMNS}
+    # string columns built as pandas' str arrays directly: the DataFrame then needs no dtype
+    # inference on object columns (~40 % of this function's time on a 70-hit file)
+    for k in ("file", "picker"):
+        out[k] = pd.array(out[k].astype(str), dtype="str")
+    return pd.DataFrame(out, copy=False)
 
 
 def _empty() -> pd.DataFrame:

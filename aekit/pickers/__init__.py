@@ -13,6 +13,7 @@ modified_energy_ratio, two_step. :data:`DEFAULT_PICKER` was chosen from benchmar
 
 from __future__ import annotations
 
+import functools
 import inspect
 from collections.abc import Callable
 from typing import Any, NamedTuple
@@ -53,6 +54,12 @@ PICKERS: dict[str, Callable[..., tuple[np.ndarray, np.ndarray]]] = {
 DEFAULT_PICKER = "two_step"
 
 
+@functools.lru_cache(maxsize=64)
+def _options_of(fn: Callable[..., Any]) -> list[str]:
+    """Option names of a picker function (inspect.signature costs ~50 us: once per function)."""
+    return [p for p in inspect.signature(fn).parameters if p not in ("x", "fs")]
+
+
 def pick(data: Any, fs: float, method: str | None = None, **options: Any) -> Pick:
     """Pick burst onsets.
 
@@ -85,7 +92,7 @@ def pick(data: Any, fs: float, method: str | None = None, **options: Any) -> Pic
         raise ParameterError(
             f"method: unknown picker {name!r} (choose from {', '.join(PICKERS)})"
         ) from None
-    allowed = [p for p in inspect.signature(fn).parameters if p not in ("x", "fs")]
+    allowed = _options_of(fn)
     unknown = sorted(set(options) - set(allowed))
     if unknown:
         raise ParameterError(
