@@ -129,8 +129,10 @@ def headline(obj: Any, path: str = "", out: list | None = None, limit: int = 14)
 
 #: curated headline ratios: (benchmark, JSON path, what it means); missing ones are skipped
 HEADLINES = (
+    ("cdm", "ratio_1e-5[0].ratio_engine",
+     "records sampler vs strain stepping at the unbiased d_eps = 1e-5, paper N0 = 784, x faster"),
     ("cdm", "ratio_1e-5[-1].ratio_engine",
-     "records engine vs strain stepping at the unbiased d_eps = 1e-5 (largest N0), x faster"),
+     "the same at the largest N0 (1e5 in full mode; the ratio falls with N0, see docs/cdm.md)"),
     ("pickers", "speedup_default_vs_obspy_aic_simple",
      "default picker vs a per-record loop of ObsPy aic_simple, x faster"),
     ("fit", "xmin_scan[1].speedup", "xmin scan vs powerlaw 2.0 at n = 1e4, x faster"),

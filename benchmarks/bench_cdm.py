@@ -85,14 +85,13 @@ def touch_ms_per_mb(mb):
 cdm.simulate(cdm.Params.preset("paper", N0=1000, K=1000), 0.1, seed=1)  # imports, caches
 n0 = int(sys.argv[1])
 p = cdm.Params.preset("paper", N0=n0, K=1000)
+fresh, hold = touch_ms_per_mb(128)  # memory this process never touched (held: not reused)
 t0, c0 = time.perf_counter(), time.process_time()
 df = cdm.simulate(p, 0.1, seed=1)
 first, first_cpu = time.perf_counter() - t0, time.process_time() - c0
 nbytes, events = int(df.memory_usage(index=False).sum()), len(df)
 del df
-fresh, keep = touch_ms_per_mb(256)  # memory this process never touched
-del keep
-reused, keep = touch_ms_per_mb(256)  # the same pages again, just freed
+reused, keep = touch_ms_per_mb(128)  # pages of the catalog, just freed
 print(json.dumps({"first_s": first, "first_cpu_s": first_cpu, "catalog_bytes": nbytes,
                   "events": events, "events_per_s": events / first,
                   "fresh_touch_ms_per_mb": fresh, "reused_touch_ms_per_mb": reused}))
