@@ -209,7 +209,7 @@ def plot(res: dict, path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(1, 3, figsize=(15, 4.6))
+    fig, ax = plt.subplots(1, 4, figsize=(20, 4.6))
     t = res["throughput"]
     n0 = [r["N0"] for r in t]
     ax[0].loglog(n0, [r["sampler_events_per_cpu_s"] for r in t], "o-", color="C0",
@@ -263,6 +263,17 @@ def plot(res: dict, path: Path) -> None:
     ax[2].set_ylabel("max relative error vs adaptive quad")
     ax[2].set_title("eq. (1), 1e4 points (star: default step)", fontsize=10)
     ax[2].legend(fontsize=8)
+    rr = res["ratio_1e-5"]
+    n0 = [x["N0"] for x in rr]
+    ax[3].loglog(n0, [x["ratio_engine"] for x in rr], "o-", color="C0",
+                 label="records sampler / stepped engine")
+    ax[3].loglog(n0, [x["ratio_simulate"] for x in rr], "s--", color="C1",
+                 label="cdm.simulate records / stepped (whole catalogs)")
+    ax[3].axhline(1000, color="k", lw=0.8, ls=":", label="target 1000x")
+    ax[3].set_xlabel("N0 (lines), paper preset, eps_max = 0.1")
+    ax[3].set_ylabel("speed-up over stepping at d_eps = 1e-5 (x)")
+    ax[3].set_title("records vs unbiased stepping, side by side", fontsize=10)
+    ax[3].legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
