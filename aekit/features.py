@@ -664,7 +664,9 @@ def record_features(
     -------
     dict
         The keys of :func:`segment_features`; ``first``, ``last`` and ``peak`` are sample
-        indices in the row (-1 without a hit); ``rms_noise_v`` and ``snr_db`` are NaN.
+        indices in the row (-1 without a hit); ``rms_noise_v`` and ``snr_db`` are NaN; plus
+        ``finite``: whether every sample of the row is finite (the features of a row with a
+        NaN/inf sample are not meaningful).
     """
     X = np.ascontiguousarray(X, dtype=np.float64)
     m, n = X.shape
@@ -682,8 +684,10 @@ def record_features(
     has = E[r, first] if m else np.zeros(0, bool)
     last = _last_true(E)
     g = A.argmax(axis=1)  # earliest maximum of the row
-    pk_v = A[r, g]
-    hard = has & ((last - first > hdt_samples) | (g - first > pdt_samples))
+    pk_v = A[r, g]  # NaN (argmax stops at a NaN) or inf when a sample is not finite
+    finite = np.isfinite(pk_v)
+    # rows with NaN/inf are flagged (``finite``), not measured by the sparse path
+    hard = has & finite & ((last - first > hdt_samples) | (g - first > pdt_samples))
     dense = has & ~hard
     # counts: runs of v >= +thr in the row (outside the hit no sample reaches the threshold)
     P = np.greater_equal(X, t_cmp, out=_rows(work.p, m, n))
@@ -750,6 +754,7 @@ def record_features(
     out["rise_time_s"] = np.where(has, rise_time_s(f, pk, fs), np.nan)
     out["rms_noise_v"] = np.full(m, np.nan)
     out["snr_db"] = np.full(m, np.nan)
+    out["finite"] = finite
     return out
 
 

@@ -31,7 +31,7 @@ import numpy as np
 import pandas as pd
 from obspy.core import AttribDict
 
-from aekit.errors import InputError, ParameterError
+from aekit.errors import AekitError, InputError, ParameterError
 from aekit.features import (
     _CHUNK,
     RECORD_BLOCK,
@@ -242,6 +242,24 @@ def _noise_sigma(
     bs = 256
     nb = len(x) // bs
     return float(np.min(_mad_sigma(x[: nb * bs].reshape(nb, bs), axis=1)))
+
+
+class _NonFinite(AekitError):
+    """A block of records holds a NaN/inf sample (detect_hits then names the first one)."""
+
+
+def _finite(x: np.ndarray) -> bool:
+    """Whether every sample is finite: a finite sum proves it (NaN and inf propagate)."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        return bool(np.isfinite(np.add.reduce(x))) or bool(np.isfinite(x).all())
+
+
+def _nonfinite_error(x: np.ndarray, meta: dict[str, Any], tr: Any) -> InputError:
+    bad = int(np.flatnonzero(~np.isfinite(x))[0])
+    return InputError(
+        f"{meta['file'] or tr.id}: channel {meta['channel']} record {meta['record']}: "
+        f"non-finite sample at index {bad}"
+    )
 
 
 # ----------------------------------------------------------------------------- picking
@@ -498,6 +516,8 @@ def _triggered_hits(
     if _DENSE_RECORDS and len(lengths) and bool(np.all(lengths == lengths[0])):
         return _triggered_dense(traces, fs, hdt=hdt, pdt=pdt, picker=picker, options=options,
                                 interpolate=interpolate, clip_v=clip_v)
+    if not all(_finite(t[0]) for t in traces):  # records detect_hits left unchecked
+        raise _NonFinite("a record holds NaN/inf samples")
     start = np.cumsum(lengths) - lengths
     x = np.concatenate([t[0] for t in traces]) if traces else np.zeros(0)
     thr = np.array([t[2] for t in traces], float)
@@ -591,6 +611,8 @@ def _triggered_dense(
             X, fs, thr[b0:b1], hdt_samples=hdt, pdt_samples=pdt, interpolate=interpolate,
             clip_v=clip if clip is None or np.ndim(clip) == 0 else clip[b0:b1], work=work,
         )
+        if not f["finite"].all():
+            raise _NonFinite("a record holds NaN/inf samples")
         first = f["first"]
         has = first >= 0
         onset = first.astype(float)
@@ -609,6 +631,7 @@ def _triggered_dense(
         f["onset_sample"] = onset
         f["pick_quality"] = quality
         f["picker"] = used
+        del f["finite"]
         parts.append({k: v[has] for k, v in f.items()})
         parts[-1]["_row"] = np.flatnonzero(has) + b0
     row = np.concatenate([p["_row"] for p in parts])
@@ -735,64 +758,77 @@ def detect_hits(
             )
             batch.clear()
 
-    for tr, meta in zip(stream, metas, strict=True):
-        fs = float(tr.stats.sampling_rate)
-        if not fs > 0:
-            raise InputError(f"{meta['file'] or tr.id}: sampling rate {fs} Hz is not usable")
-        x = np.asarray(tr.data, dtype=np.float64)
-        if len(x) == 0:
-            continue
-        if meta["layout"] == "triggered":
-            # a finite sum proves every sample finite (NaN and inf propagate): one cheap pass
-            with np.errstate(over="ignore", invalid="ignore"):
-                all_finite = bool(np.isfinite(np.add.reduce(x))) or bool(np.isfinite(x).all())
-        else:
-            # |v| once, into a reused buffer (no fresh 0.8 MB per trace): its maximum proves
-            # every sample finite (NaN and inf propagate through max), and the exceedances
-            # are read from it once the threshold is known (one pass instead of three)
-            if len(abs_buf) < len(x):
-                abs_buf = np.empty(len(x))
-            a = np.abs(x, out=abs_buf[: len(x)])
-            all_finite = math.isfinite(a.max())
-        if not all_finite:
-            bad = int(np.flatnonzero(~np.isfinite(x))[0])
-            raise InputError(
-                f"{meta['file'] or tr.id}: channel {meta['channel']} record {meta['record']}: "
-                f"non-finite sample at index {bad}"
+    # triggered records whose threshold does not come from their samples are checked for
+    # NaN/inf on their block, where the row maximum of |v| is computed anyway (saves a pass
+    # and ~3 us per record); an error raised before that first reports the earliest
+    # non-finite one of them, so errors come in the same order as with a check per trace here
+    unchecked: list[tuple[np.ndarray, dict[str, Any], Any]] = []
+    try:
+        for tr, meta in zip(stream, metas, strict=True):
+            fs = float(tr.stats.sampling_rate)
+            if not fs > 0:
+                raise InputError(f"{meta['file'] or tr.id}: sampling rate {fs} Hz is not usable")
+            x = np.asarray(tr.data, dtype=np.float64)
+            if len(x) == 0:
+                continue
+            data_free = threshold_v is not None or threshold_db is not None or (
+                np.isfinite(meta["threshold_v"]) and meta["threshold_v"] > 0)
+            if meta["layout"] == "triggered":
+                if data_free:
+                    unchecked.append((x, meta, tr))
+                    all_finite = True
+                else:
+                    all_finite = _finite(x)
+            else:
+                # |v| once, into a reused buffer (no fresh 0.8 MB per trace): its maximum proves
+                # every sample finite (NaN and inf propagate through max), and the exceedances
+                # are read from it once the threshold is known (one pass instead of three)
+                if len(abs_buf) < len(x):
+                    abs_buf = np.empty(len(x))
+                a = np.abs(x, out=abs_buf[: len(x)])
+                all_finite = math.isfinite(a.max())
+            if not all_finite:
+                raise _nonfinite_error(x, meta, tr)
+            thr = _threshold(meta, x, threshold_v, threshold_db, threshold_sigma,
+                             meta["pretrigger"], threshold_sample)
+            full = clip_v if clip_v is not None else meta["clip_v"]
+            arg = "threshold_v" if threshold_v is not None else "threshold_db"
+            if full is not None and thr >= full and (threshold_v, threshold_db) != (None, None):
+                # no sample can reach it: refuse instead of returning a silent empty table
+                raise ParameterError(
+                    f"{arg}: {thr:.4g} V is at or above the full scale {full:.4g} V of "
+                    f"{meta['file'] or tr.id} channel {meta['channel']}"
+                )
+            if meta["layout"] == "triggered":
+                triggered.setdefault(fs, []).append((x, meta, thr))
+                continue
+            if meta["layout"] != "continuous":
+                raise InputError(f"{meta['file'] or tr.id}: unknown layout {meta['layout']!r}")
+            if batch and fs != batch_fs:
+                flush()
+            batch_fs = fs
+            # |v| >= thr: the same samples as (x >= thr) | (x <= -thr), abs is exact
+            batch.append((x, meta, thr, full, np.flatnonzero(a >= thr)))
+        flush()
+        for fs, traces in triggered.items():
+            f = _triggered_hits(
+                traces,
+                fs,
+                hdt=hdt_s * fs,
+                pdt=np.inf if pdt_s is None else pdt_s * fs,
+                picker=name,
+                options=options,
+                interpolate=interpolate,
+                clip_v=clip_v,
             )
-        thr = _threshold(meta, x, threshold_v, threshold_db, threshold_sigma, meta["pretrigger"],
-                         threshold_sample)
-        full = clip_v if clip_v is not None else meta["clip_v"]
-        arg = "threshold_v" if threshold_v is not None else "threshold_db"
-        if full is not None and thr >= full and (threshold_v, threshold_db) != (None, None):
-            # no sample can reach it: refuse instead of returning a silent empty table
-            raise ParameterError(
-                f"{arg}: {thr:.4g} V is at or above the full scale {full:.4g} V of "
-                f"{meta['file'] or tr.id} channel {meta['channel']}"
-            )
-        if meta["layout"] == "triggered":
-            triggered.setdefault(fs, []).append((x, meta, thr))
-            continue
-        if meta["layout"] != "continuous":
-            raise InputError(f"{meta['file'] or tr.id}: unknown layout {meta['layout']!r}")
-        if batch and fs != batch_fs:
-            flush()
-        batch_fs = fs
-        # |v| >= thr: the same samples as (x >= thr) | (x <= -thr), abs is exact
-        batch.append((x, meta, thr, full, np.flatnonzero(a >= thr)))
-    flush()
-    for fs, traces in triggered.items():
-        f = _triggered_hits(
-            traces,
-            fs,
-            hdt=hdt_s * fs,
-            pdt=np.inf if pdt_s is None else pdt_s * fs,
-            picker=name,
-            options=options,
-            interpolate=interpolate,
-            clip_v=clip_v,
-        )
-        parts.append(f)
+            parts.append(f)
+    except AekitError as exc:
+        for item in unchecked:
+            if not _finite(item[0]):
+                raise _nonfinite_error(*item) from None
+        if isinstance(exc, _NonFinite):  # cannot happen: only unchecked rows raise it
+            raise InputError("non-finite samples in a triggered record") from None
+        raise
     return _assemble(parts, int(run_t0_ns))
 
 

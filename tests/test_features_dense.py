@@ -71,7 +71,7 @@ def test_record_features_equal_the_segment_path(n, kw, quantise):
     for thr in (0.1, rng.uniform(0.05, 0.3, 40)):
         ref = _flat(X, thr, **kw)
         got = record_features(X, FS, thr, work=RecordWork(16, n) if n > 16 else None, **kw)
-        assert set(got) == set(ref)
+        assert set(got) == set(ref) | {"finite"} and got.pop("finite").all()
         for key, val in ref.items():
             assert np.array_equal(got[key], val, equal_nan=val.dtype.kind == "f"), key
         assert (ref["first"] >= 0).sum() >= (30 if n > 16 else 1)
@@ -148,3 +148,34 @@ def test_detect_hits_dense_interpolated_within_rounding(monkeypatch):
     assert np.all(np.abs(a - b) <= 4 * EPS * b)
     same = [c for c in ref.columns if c not in ("amplitude_v", "amplitude_db", "snr_db")]
     pd.testing.assert_frame_equal(fast[same], ref[same], check_exact=True)
+
+
+@pytest.mark.parametrize("equal_lengths", [True, False])
+def test_nonfinite_record_named_first_in_stream_order(equal_lengths):
+    # records with a recorder threshold are checked on their block, not one by one: the error
+    # must still name the earliest bad record, as a check per trace would
+    from aekit.errors import InputError
+
+    st = _triggered_stream(150, 2048, 9, True)
+    if not equal_lengths:
+        st[0].data = st[0].data[:2000]  # the flat path
+    st[7].data[42] = np.nan
+    st[90].data[3] = np.inf
+    with pytest.raises(InputError, match="record 8: non-finite sample at index 42"):
+        aekit.detect_hits(st)
+    st[7].data[42] = 0.0
+    with pytest.raises(InputError, match="record 91: non-finite sample at index 3"):
+        aekit.detect_hits(st)
+
+
+def test_nonfinite_record_reported_before_a_later_error():
+    from aekit.errors import InputError
+
+    st = _triggered_stream(20, 2048, 10, False)
+    st[2].data[5] = np.nan
+    st[6].stats.aekit["layout"] = "bogus"  # an error of a later trace
+    with pytest.raises(InputError, match="record 3: non-finite sample at index 5"):
+        aekit.detect_hits(st)
+    st[2].data[5] = 0.0
+    with pytest.raises(InputError, match="unknown layout"):
+        aekit.detect_hits(st)
