@@ -93,25 +93,32 @@ def aic_curve(x: np.ndarray) -> np.ndarray:
 
     The same operations in the same order as :func:`aic_parts` (bit-identical curve), but
     written into the cumulative-sum buffers: 4 full-size arrays instead of 11, which matters
-    in the two-step picker's windowed AIC (one call per block of records).
+    in the two-step picker's windowed AIC (one call per block of records). The work is done
+    on the transposed (samples x records) layout: a prefix sum along a row is a sequential
+    chain (~3 ns per sample), down the columns it runs over all records at once; each prefix
+    sum still adds the same numbers in the same order, so the curve is the same bit for bit
+    (the means are taken row-wise first, as aic_parts does). Returns a (records, n - 1)
+    view of a Fortran-ordered array.
     """
-    n = x.shape[1]
-    xc = x - x.mean(axis=1, keepdims=True)
-    c1 = np.cumsum(xc, axis=1)
+    m, n = x.shape
+    mean = x.mean(axis=1, keepdims=True)
+    xc = np.empty((n, m))
+    np.subtract(x.T, mean.T, out=xc)
+    c1 = np.cumsum(xc, axis=0)
     np.multiply(xc, xc, out=xc)
-    c2 = np.cumsum(xc, axis=1, out=xc)
-    k = np.arange(1, n, dtype=np.float64)
+    c2 = np.cumsum(xc, axis=0, out=xc)
+    k = np.arange(1, n, dtype=np.float64)[:, None]
     ik, ir = 1.0 / k, 1.0 / (n - k)
-    s1, s2 = c1[:, :-1], c2[:, :-1]  # views; the last columns (totals) stay untouched
-    m2 = c1[:, -1:] - s1
+    s1, s2 = c1[:-1], c2[:-1]  # views; the last rows (totals) stay untouched
+    m2 = c1[-1:] - s1
     m2 *= ir
-    v2 = c2[:, -1:] - s2
+    v2 = c2[-1:] - s2
     v2 *= ir
     m1 = np.multiply(s1, ik, out=s1)
     v1 = np.multiply(s2, ik, out=s2)
     v1 -= np.multiply(m1, m1, out=m1)
     v2 -= np.multiply(m2, m2, out=m2)
-    floor = 1e-24 * (c2[:, -1:] / n) + TINY  # a segment of exact zeros must not give -inf
+    floor = 1e-24 * (c2[-1:] / n) + TINY  # a segment of exact zeros must not give -inf
     np.maximum(v1, floor, out=v1)
     np.maximum(v2, floor, out=v2)
     curve = np.log(v1, out=v1)
@@ -119,7 +126,7 @@ def aic_curve(x: np.ndarray) -> np.ndarray:
     lv2 = np.log(v2, out=v2)
     lv2 *= n - k - 1
     curve += lv2
-    return curve
+    return curve.T
 
 
 def parabolic(curve: np.ndarray, j: np.ndarray) -> np.ndarray:

@@ -59,7 +59,7 @@ def _window_aic(
     # start is inside the record: rows of a strided view, no index array and no clipping
     view = np.lib.stride_tricks.sliding_window_view(y, width, axis=1)
     curve = aic_curve(view[np.arange(y.shape[0]), start])
-    search = curve.copy()
+    search = curve.copy(order="K")  # keep aic_curve's (Fortran) layout: no transposing copy
     search[:, : e - 1] = np.inf
     search[:, width - 1 - e :] = np.inf
     j = np.argmin(search, axis=1)
