@@ -84,11 +84,56 @@ def run_records(params: Any, births: np.ndarray, eps_max: float, rng: np.random.
     if params.tau != 1.0:
         raise ParameterError(f"method: 'records' is exact only for tau = 1, got {params.tau:g}")
     born = np.flatnonzero(births < eps_max)
-    parts = [_records_block(params, births, born[i:i + _BLOCK], eps_max, rng)
-             for i in range(0, max(born.size, 1), _BLOCK)]
-    if len(parts) == 1:
-        return parts[0]
-    return {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}
+    if born.size <= _BLOCK:
+        return _records_block(params, births, born, eps_max, rng)
+    # blocks are copied into arrays sized from the expected count as they come, instead of
+    # being kept until one final concatenation: that copy was 4 x 8 bytes per event of fresh
+    # memory (slow to fault in) on top of the catalog
+    out = _Growing(_expected_records(params, births[born], eps_max))
+    for i in range(0, born.size, _BLOCK):
+        out.append(_records_block(params, births, born[i:i + _BLOCK], eps_max, rng))
+    return out.result()
+
+
+def _expected_records(params: Any, births: np.ndarray, eps_max: float) -> int:
+    """Events the records sampler will return, plus a 6-sigma margin.
+
+    In cumulative-hazard space the records of a line are a unit-rate Poisson process, so a
+    line has Poisson(Lmax) events, and at most the ~H_K records of K draws.
+    """
+    cap = math.log(params.K) + 1.0 if params.finite_K else math.inf  # >= H_K
+    if math.isfinite(eps_max):
+        with np.errstate(over="ignore"):
+            lam = float(np.minimum(_hazard_budget(params, eps_max - births), cap).sum())
+    else:
+        lam = births.size * cap
+    if not math.isfinite(lam) or lam > 2**31:
+        return 2**20  # runaway lines (K = inf past eps_c) raise later; start small and grow
+    return int(lam + 6.0 * math.sqrt(lam)) + 1024
+
+
+class _Growing:
+    """Columns of int64/float64 events appended block by block (grown x1.5 when full)."""
+
+    def __init__(self, capacity: int) -> None:
+        self._cap, self._n, self._cols = max(int(capacity), 1), 0, {}
+
+    def append(self, part: dict[str, np.ndarray]) -> None:
+        m = next(iter(part.values())).size
+        if not self._cols:
+            self._cols = {k: np.empty(max(self._cap, m), dtype=v.dtype) for k, v in part.items()}
+        if self._n + m > self._cap:
+            self._cap = max(int(1.5 * self._cap), self._n + m)
+            for k, v in self._cols.items():
+                grown = np.empty(self._cap, dtype=v.dtype)
+                grown[:self._n] = v[:self._n]
+                self._cols[k] = grown
+        for k, v in part.items():
+            self._cols[k][self._n:self._n + m] = v
+        self._n += m
+
+    def result(self) -> dict[str, np.ndarray]:
+        return {k: v[:self._n] for k, v in self._cols.items()}
 
 
 class _ExpPool:
