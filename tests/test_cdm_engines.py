@@ -15,6 +15,7 @@ from scipy import stats
 
 import cdm
 from cdm import NumericalError, ParameterError, Params, Weibull
+from cdm.engines import make_births, run_records
 from cdm.simulate import CATALOG_COLUMNS, lattice_positions, time_order
 
 REF = Params(alpha=1.0, disorder=Weibull(2.0), eps_d=0.02, a=1.01, q=1.01, K=100, beta=0.0)
@@ -306,3 +307,19 @@ def test_empty_catalog_keeps_the_contract(method):
     assert len(df) == 0 and tuple(df.columns) == CATALOG_COLUMNS
     assert df["s"].dtype == np.int64 and df["eps"].dtype == np.float64
     assert (cdm.stress_along_catalog(df, [1e-6])["sigma_over_E0"] == 0).all()
+
+
+def test_records_blocks_grow_past_a_low_estimate(monkeypatch):
+    # more lines than one block: blocks are copied into arrays sized from the expected count;
+    # an estimate far too low must grow them without changing a single event
+    import cdm.engines as eng
+
+    p = Params.preset("paper", N0=eng._BLOCK + 5000)
+    b = make_births(p)
+    ref = run_records(p, b, 0.1, np.random.default_rng(4))
+    n_exp = eng._expected_records(p, b, 0.1)
+    assert ref["s"].size < n_exp < 1.2 * ref["s"].size  # Poisson count + 6 sigma
+    monkeypatch.setattr(eng, "_expected_records", lambda *a: 10)
+    low = run_records(p, b, 0.1, np.random.default_rng(4))
+    for key in ref:
+        assert np.array_equal(ref[key], low[key])
