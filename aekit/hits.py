@@ -379,50 +379,44 @@ def _continuous_batch(
     result is identical to it (tests/test_hits_speed_equivalence.py).
     """
     half = pick_window // 2
-    hit_x, ex_c, n_ex, first_c, last_c, grp = [], [], [], [], [], []
-    first_t, last_t, tr_of, rows, row_hit, clips = [], [], [], [], [], []
-    off = 0  # offset of the next trace's hit samples in the compact array
-    nh = 0  # hits so far
-    ng = 0  # peak groups so far
-    for t, (x, _meta_t, _thr, clip, pos_t) in enumerate(items):
-        pos, j0, j1, first = _hits_of_trace(pos_t, hdt, hdt + hlt)
-        last = pos[j1]
-        n = last - first + 1
-        rng_i = _ranges(first, last + 1)
-        hit_x.append(x[rng_i])
-        start_c = off + np.cumsum(n) - n
-        cnt = j1 - j0 + 1
-        hid = np.repeat(np.arange(len(first)), cnt)
-        ex_c.append(pos[_ranges(j0, j1 + 1)] - first[hid] + start_c[hid])
-        n_ex.append(cnt)
-        first_c.append(start_c)
-        last_c.append(start_c + n - 1)
-        g = _chunk_groups(n)
-        grp.append(g + ng)
-        ng += int(g[-1]) + 1 if len(g) else 0
-        first_t.append(first)
-        last_t.append(last)
-        tr_of.append(np.full(len(first), t, np.int64))
-        clips.append(np.full(len(first), np.nan if clip is None else float(clip)))
-        if picker != _FALLBACK:
-            lo = first - half
-            inside = np.flatnonzero((lo >= 0) & (lo + pick_window <= len(x)))
-            # every window holds the same number of samples: all traces in one 2-D block
-            rows.append(x[lo[inside, None] + np.arange(pick_window)[None, :]])
-            row_hit.append(inside + nh)
-        off += int(n.sum())
-        nh += len(first)
-    xc = np.concatenate(hit_x)
-    first = np.concatenate(first_t)
-    last = np.concatenate(last_t)
-    fc, lc = np.concatenate(first_c), np.concatenate(last_c)
-    tr = np.concatenate(tr_of)
-    thr_h = np.array([it[2] for it in items], float)[tr]
-    ex = np.concatenate(ex_c)
-    counts_h = np.concatenate(n_ex)
+    n_t = len(items)
+    lens = np.array([len(it[0]) for it in items], np.int64)
+    # all traces on one axis, each shifted by a gap longer than any trace plus HDT and the
+    # lockout: one hit chain for all of them, identical to one per trace (a run of
+    # exceedances or a lockout never reaches across the gap)
+    gap = int(lens.max()) + int(np.ceil(hdt)) + int(np.ceil(hdt + hlt)) + 2
+    base = np.arange(n_t, dtype=np.int64) * gap
+    n_pos = np.array([len(it[4]) for it in items], np.int64)
+    pos = np.concatenate([it[4] for it in items]).astype(np.int64) + np.repeat(base, n_pos)
+    j0, j1 = hit_chain(pos, hdt, hdt + hlt)
+    first_g, last_g = pos[j0], pos[j1]
+    tr = first_g // gap
+    first, last = first_g - base[tr], last_g - base[tr]
+    nh = len(first)
+    n = last - first + 1
+    fc = np.cumsum(n) - n  # hit samples in a compact array, hit after hit, trace after trace
+    lc = fc + n - 1
+    counts_h = j1 - j0 + 1
     h = np.repeat(np.arange(nh), counts_h)
+    ex = pos[_ranges(j0, j1 + 1)] - first_g[h] + fc[h]
+    hb = np.searchsorted(tr, np.arange(n_t + 1))  # hits of trace t: hb[t] .. hb[t + 1]
+    sb = np.append(fc, int(n.sum()))[hb]  # their compact samples: sb[t] .. sb[t + 1]
+    idx = _ranges(first, last + 1)  # sample index in its trace of every compact sample
+    xc = np.empty(len(idx))
+    for t in range(n_t):  # a loop over traces (one gather each), not over hits
+        np.take(items[t][0], idx[sb[t] : sb[t + 1]], out=xc[sb[t] : sb[t + 1]])
+    # peak groups: the blocks segment_features would split each trace's hits into
+    ht = hb[tr]  # first hit of the trace of every hit
+    cs = np.cumsum(n) - (np.cumsum(n) - n)[ht] if nh else n
+    tot = np.append(sb[1:] - sb[:-1], 0)[tr]
+    nht = (hb[1:] - hb[:-1])[tr]
+    blk = np.where((tot > 2 * _CHUNK) & (nht > 1), cs // _CHUNK, 0)
+    newg = np.ones(nh, dtype=bool)
+    newg[1:] = (tr[1:] != tr[:-1]) | (blk[1:] != blk[:-1])
+    groups = np.cumsum(newg) - 1
+    thr_h = np.array([it[2] for it in items], float)[tr]
+    clip_h = np.array([np.nan if it[3] is None else float(it[3]) for it in items])[tr]
     spans = HitSpans(fc, lc, ex, counts_h, thr_h, h, np.abs(xc[ex]))
-    groups = np.concatenate(grp)
     pk_c, pk_v = peak(xc, spans, pdt, group=groups)
     sampled = pk_v
     if interpolate:
@@ -432,7 +426,6 @@ def _continuous_batch(
         cuts = np.flatnonzero(np.diff(groups)) + 1
         for sl in np.split(np.arange(nh), cuts):
             pk_v[sl] = interpolated_peak(xc, pk_c[sl], fc[sl], lc[sl])
-    clip_h = np.concatenate(clips)
     has_clip = np.isfinite(clip_h)
     if has_clip.all():
         clip_flag = clipped(xc, spans, sampled, clip_h)
@@ -458,32 +451,39 @@ def _continuous_batch(
     quality = np.full(nh, np.nan)
     used = np.full(nh, _FALLBACK, dtype=object)
     if picker != _FALLBACK:
-        on, q = _pick(np.concatenate(rows), fs, picker, options)
+        lo = first - half
+        inside = np.flatnonzero((lo >= 0) & (lo + pick_window <= lens[tr]))
+        # every window holds the same number of samples: all traces in one 2-D block
+        win = np.empty((len(inside), pick_window))
+        ib = np.searchsorted(tr[inside], np.arange(n_t + 1))
+        cols = np.arange(pick_window)[None, :]
+        for t in range(n_t):
+            rows_t = inside[ib[t] : ib[t + 1]]
+            win[ib[t] : ib[t + 1]] = items[t][0][lo[rows_t, None] + cols]
+        on, q = _pick(win, fs, picker, options)
         good = np.isfinite(on)
-        idx = np.concatenate(row_hit)[good]
-        onset[idx] = (first[idx] - half) + on[good]
-        quality[idx] = q[good]
-        used[idx] = picker
+        hi = inside[good]
+        onset[hi] = (first[hi] - half) + on[good]
+        quality[hi] = q[good]
+        used[hi] = picker
     # pretrigger-like noise window: noise_n samples before the onset, after the previous hit
-    noise_x, noise_n_ok, noise_ok = [], [], []
-    stop_all = np.maximum(np.floor(onset).astype(np.int64), 0)
-    for t, (x, _meta_t, _thr, _clip, _pos) in enumerate(items):
-        sel = tr == t
-        lt = last[sel]
-        prev_end = np.concatenate([[-1], lt[:-1]]) + 1
-        stop = stop_all[sel]
-        start = np.maximum(stop - noise_n, prev_end)
-        # as rms_v: windows clipped into the trace, fewer than 8 samples give NaN
-        s0, s1 = np.maximum(start, 0), np.minimum(stop, len(x))
-        nn = np.maximum(s1 - s0, 0)
-        ok = nn >= 8
-        noise_x.append(x[_ranges(s0[ok], s1[ok])])
-        noise_n_ok.append(nn[ok])
-        noise_ok.append(ok)
-    ok = np.concatenate(noise_ok)
-    nn = np.concatenate(noise_n_ok)
+    # of the same trace; as rms_v: clipped into the trace, fewer than 8 samples give NaN
+    stop = np.maximum(np.floor(onset).astype(np.int64), 0)
+    prev_end = np.zeros(nh, np.int64)
+    same = np.flatnonzero(tr[1:] == tr[:-1]) + 1
+    prev_end[same] = last[same - 1] + 1
+    s0 = np.maximum(np.maximum(stop - noise_n, prev_end), 0)
+    s1 = np.minimum(stop, lens[tr])
+    nn_all = np.maximum(s1 - s0, 0)
+    ok = nn_all >= 8
+    nn = nn_all[ok]
+    nidx = _ranges(s0[ok], s1[ok])
+    nx = np.empty(len(nidx))
+    nb = np.append(np.cumsum(nn) - nn, len(nidx))[np.searchsorted(tr[ok], np.arange(n_t + 1))]
+    for t in range(n_t):
+        np.take(items[t][0], nidx[nb[t] : nb[t + 1]], out=nx[nb[t] : nb[t + 1]])
     rms = np.full(nh, np.nan)
-    rms[ok] = np.sqrt(_seg_sum(np.square(np.concatenate(noise_x)), nn) / nn)
+    rms[ok] = np.sqrt(_seg_sum(np.square(nx), nn) / nn)
     f["rms_noise_v"] = rms
     f["snr_db"] = snr_db(f["amplitude_v"], rms)
     f["onset_sample"] = onset
