@@ -7,6 +7,26 @@ import numpy as np
 from aekit.errors import ParameterError
 
 TINY = 1e-300
+_FMAX = float(np.finfo(np.float64).max)
+
+try:  # the clip ufunc itself: np.clip's Python wrapper costs ~7 us per call, the pickers
+    # make ~10 calls on small arrays per block (same function, same results)
+    from numpy._core.umath import clip as _clip_ufunc
+except ImportError:  # pragma: no cover - other numpy layouts
+    _clip_ufunc = np.clip
+
+
+def clip(x: np.ndarray, lo: float, hi: float) -> np.ndarray:
+    """``np.clip(x, lo, hi)`` without the wrapper overhead (same ufunc, same results)."""
+    return _clip_ufunc(x, lo, hi)
+
+
+def nan_to_num(x: np.ndarray, nan: float = 0.0) -> np.ndarray:
+    """``np.nan_to_num(x, nan=nan)`` for float arrays: NaN -> nan, +-inf -> +-max float.
+
+    Two ufunc calls instead of np.nan_to_num's ~15 us of Python (small arrays, per block).
+    """
+    return _clip_ufunc(np.where(np.isnan(x), nan, x), -_FMAX, _FMAX)
 
 
 def as_records(data: object, fs: float, *, min_samples: int = 16) -> tuple[np.ndarray, bool]:
@@ -132,19 +152,19 @@ def aic_curve(x: np.ndarray) -> np.ndarray:
 def parabolic(curve: np.ndarray, j: np.ndarray) -> np.ndarray:
     """Vertex offset in (-0.5, 0.5) of the parabola through curve[j-1], curve[j], curve[j+1]."""
     r = np.arange(curve.shape[0])
-    jm = np.clip(j - 1, 0, curve.shape[1] - 1)
-    jp = np.clip(j + 1, 0, curve.shape[1] - 1)
+    jm = clip(j - 1, 0, curve.shape[1] - 1)
+    jp = clip(j + 1, 0, curve.shape[1] - 1)
     a, b, c = curve[r, jm], curve[r, j], curve[r, jp]
     den = a - 2.0 * b + c
     with np.errstate(invalid="ignore", divide="ignore"):
         off = np.where(np.isfinite(den) & (den > 0), 0.5 * (a - c) / den, 0.0)
-    return np.clip(np.nan_to_num(off), -0.5, 0.5)
+    return clip(nan_to_num(off), -0.5, 0.5)
 
 
 def windows(x: np.ndarray, start: np.ndarray, width: int) -> np.ndarray:
     """Rows ``x[i, start[i] : start[i] + width]`` (indices clipped into the record)."""
     idx = start.astype(np.int64)[:, None] + np.arange(width)[None, :]
-    return np.take_along_axis(x, np.clip(idx, 0, x.shape[1] - 1), axis=1)
+    return np.take_along_axis(x, clip(idx, 0, x.shape[1] - 1), axis=1)
 
 
 def first_crossing(cf: np.ndarray, level: np.ndarray | float, start: int = 0) -> np.ndarray:
@@ -161,7 +181,7 @@ def first_crossing(cf: np.ndarray, level: np.ndarray | float, start: int = 0) ->
     cur = cf[r, i]
     with np.errstate(invalid="ignore", divide="ignore"):
         frac = np.where(cur > prev, (level[:, 0] - prev) / (cur - prev), 1.0)
-    out = i - 1 + np.clip(frac, 0.0, 1.0)
+    out = i - 1 + clip(frac, 0.0, 1.0)
     # a crossing at the very first searched sample has no sample below it: onset not seen
     out = np.where(hit & (i > max(start, 0)) & (above[:, 0] == 0), out, np.nan)
     return out
@@ -171,4 +191,4 @@ def log_quality(value: np.ndarray, low: float, high: float) -> np.ndarray:
     """Quality in [0, 1]: 0 at ``low``, 1 at ``high``, logarithmic in between."""
     with np.errstate(invalid="ignore", divide="ignore"):
         q = np.log(np.maximum(value, TINY) / low) / np.log(high / low)
-    return np.clip(np.nan_to_num(q, nan=0.0), 0.0, 1.0)
+    return clip(nan_to_num(q, nan=0.0), 0.0, 1.0)

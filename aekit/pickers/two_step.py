@@ -29,7 +29,15 @@ from functools import lru_cache
 import numpy as np
 
 from aekit.errors import ParameterError
-from aekit.pickers._common import aic_curve, log_quality, parabolic, samples, windows
+from aekit.pickers._common import (
+    aic_curve,
+    clip,
+    log_quality,
+    nan_to_num,
+    parabolic,
+    samples,
+    windows,
+)
 
 _CAL_SNR_DB = np.arange(-3.0, 61.0, 3.0)  # raw SNR grid of the calibration (dB)
 _CAL_RECORDS = 64
@@ -55,9 +63,12 @@ def _window_aic(
 ) -> tuple[np.ndarray, np.ndarray]:
     """AIC onset in y[start : start + width] (start clipped into the record), window-edge flag."""
     n = y.shape[1]
-    start = np.clip(start, 0, n - width)
+    start = clip(start, 0, n - width)
     # start is inside the record: rows of a strided view, no index array and no clipping
-    view = np.lib.stride_tricks.sliding_window_view(y, width, axis=1)
+    # all windows of each row as a strided view (sliding_window_view without its checks)
+    s0, s1 = y.strides
+    view = np.lib.stride_tricks.as_strided(y, (y.shape[0], n - width + 1, width), (s0, s1, s1),
+                                           writeable=False)
     curve = aic_curve(view[np.arange(y.shape[0]), start])
     search = curve.copy(order="K")  # keep aic_curve's (Fortran) layout: no transposing copy
     search[:, : e - 1] = np.inf
@@ -118,8 +129,8 @@ def _stages(
     edge = at_edge | (jb == 0) | (jb == len(kb) - 1) | (onset + L > n)
     # band SNR (energy): mean block energy in the L after the pick over that before it
     i0 = np.floor(onset).astype(np.int64)
-    nbefore = np.clip(i0 // block - 1, 0, nb)
-    nafter = np.clip(i0 // block + 1 + Lb, 0, nb)
+    nbefore = clip(i0 // block - 1, 0, nb)
+    nafter = clip(i0 // block + 1 + Lb, 0, nb)
     noise = cb[rows, nbefore] / np.maximum(nbefore, 1)
     sig = (cb[rows, nafter] - cb[rows, np.maximum(nafter - Lb, 0)]) / Lb
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -232,9 +243,9 @@ def two_step_pick(
         if correction == "constant":
             onset = onset - cd[-1]
         else:
-            onset = onset - np.interp(np.nan_to_num(snr, nan=cs[0]), cs, cd)
+            onset = onset - np.interp(nan_to_num(snr, nan=cs[0]), cs, cd)
     bad = edge | ~(peak >= min_ratio) | ~(snr >= min_snr_db) | bad_x
     onset = np.where(bad, np.nan, onset)
-    q = log_quality(peak / min_ratio, 1.0, 100.0) * np.clip((snr - min_snr_db) / 6.0, 0.0, 1.0)
-    quality = np.where(bad, 0.0, np.nan_to_num(q))
+    q = log_quality(peak / min_ratio, 1.0, 100.0) * clip((snr - min_snr_db) / 6.0, 0.0, 1.0)
+    quality = np.where(bad, 0.0, nan_to_num(q))
     return onset, quality
