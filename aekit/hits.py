@@ -56,7 +56,7 @@ from aekit.features import (
     snr_db,
 )
 
-__all__ = ["HIT_COLUMNS", "detect_hits", "hit_chain", "spread_sample"]
+__all__ = ["HIT_COLUMNS", "THRESHOLD_SAMPLE", "detect_hits", "hit_chain", "spread_sample"]
 
 HIT_COLUMNS = [
     "file",
@@ -81,6 +81,11 @@ HIT_COLUMNS = [
 ]
 
 _FALLBACK = "exceedance"  # first |v| >= thr (hardware trigger): no picker, or a failed pick
+# a good value of detect_hits(threshold_sample=...): the MAD of 16384 samples spread over a
+# continuous trace in runs of 8 is 0.8 % rms from the whole-trace MAD on white noise, 1.7 %
+# on noise band-limited to 100-300 kHz at 10 MHz, but on coarse integer ADC data (noise of
+# ~10 counts) it can land one MAD level (1/8 = 12 %) away; not the default (docs/features.md)
+THRESHOLD_SAMPLE = 16384
 # equal-length records go through the dense block path (False: the flat segment path, which
 # the tests use as the reference)
 _DENSE_RECORDS = True
@@ -701,9 +706,10 @@ def detect_hits(
     picker_options : mapping, optional
         Keyword options passed to the picker.
     threshold_sample : int, optional
-        For the automatic threshold of a continuous trace: take the MAD of about this many
-        samples spread over the trace (:func:`spread_sample`, runs of 8) instead of all of
-        them; None: the exact whole-trace MAD. Error bound in docs/features.md.
+        For the automatic threshold of a continuous trace of at least 2x this many samples:
+        the MAD of about this many samples spread over the trace (:func:`spread_sample`,
+        runs of 8; e.g. :data:`THRESHOLD_SAMPLE` = 16384) instead of all of them, ~2.5x
+        cheaper. None (default): the exact whole-trace MAD. Error bound in docs/features.md.
 
     Returns
     -------

@@ -13,6 +13,7 @@ import pytest
 from obspy import Stream, Trace, UTCDateTime
 
 import aekit
+import aekit.hits
 from aekit.features import hit_spans, peak, rms_v, segment_features, snr_db
 from aekit.hits import _mad_sigma, hit_chain
 
@@ -48,15 +49,24 @@ def _stream(n_traces: int = 4, n: int = 60_000, seed: int = 3, *, integer: bool 
 
 
 def _reference(st: Stream, *, picker: str = "two_step", interpolate: bool = False,
-               pdt_s: float | None = 200e-6, threshold_v: float | None = None) -> pd.DataFrame:
-    """Per-trace hits computed the plain way (the pre-batching algorithm)."""
+               pdt_s: float | None = 200e-6, threshold_v: float | None = None,
+               sample: int | None = None) -> pd.DataFrame:
+    """Per-trace hits computed the plain way (the pre-batching algorithm).
+
+    ``sample``: the automatic threshold from the MAD of every (len // (sample // 8))-th run
+    of 8 samples (the subsample of aekit.hits.spread_sample, written out here).
+    """
     hdt, hlt, w, noise_n = 400e-6 * FS, 1000e-6 * FS, 200, 100
     pdt = np.inf if pdt_s is None else pdt_s * FS
     rows = []
     for tr in st:
         x = np.asarray(tr.data, float)
         ae = tr.stats.aekit
-        thr = threshold_v or 6.0 * (1.4826 * float(np.median(np.abs(x - np.median(x)))))
+        s = x
+        if sample is not None and len(x) >= 2 * sample:
+            runs = x[: len(x) // 8 * 8].reshape(-1, 8)
+            s = runs[:: runs.shape[0] // (sample // 8)][: sample // 8].ravel()
+        thr = threshold_v or 6.0 * (1.4826 * float(np.median(np.abs(s - np.median(s)))))
         pos = np.flatnonzero(np.abs(x) >= thr)
         j0, j1 = hit_chain(pos, hdt, hdt + hlt)
         first, last = pos[j0], pos[j1]
@@ -87,6 +97,11 @@ def _reference(st: Stream, *, picker: str = "two_step", interpolate: bool = Fals
     return ref.sort_values(["onset_ns", "channel"], kind="stable", ignore_index=True)
 
 
+def _detect(st: Stream, **kw) -> pd.DataFrame:
+    # the reference takes the exact whole-trace MAD: so does the fast path here (the default)
+    return aekit.detect_hits(st, threshold_sample=None, **kw)
+
+
 def _same(fast: pd.DataFrame, ref: pd.DataFrame) -> None:
     assert len(fast) == len(ref) > 10
     for col in ref.columns:
@@ -97,19 +112,44 @@ def _same(fast: pd.DataFrame, ref: pd.DataFrame) -> None:
 @pytest.mark.parametrize("picker", ["two_step", "exceedance", "aic", "stalta"])
 def test_batched_continuous_hits_equal_the_per_trace_reference(picker):
     st = _stream()
-    _same(aekit.detect_hits(st, picker=picker), _reference(st, picker=picker))
+    _same(_detect(st, picker=picker), _reference(st, picker=picker))
+
+
+@pytest.mark.parametrize("integer", [False, True])
+def test_subsampled_threshold_equals_the_reference(integer):
+    st = _stream(n_traces=3, seed=13, integer=integer)  # traces of 60 000 samples
+    fast = aekit.detect_hits(st, threshold_sample=aekit.hits.THRESHOLD_SAMPLE)
+    _same(fast, _reference(st, sample=aekit.hits.THRESHOLD_SAMPLE))
+    sub = fast.groupby("channel")["threshold_v"].first().to_numpy()
+    whole = _detect(st).groupby("channel")["threshold_v"].first().to_numpy()
+    assert not np.array_equal(sub, whole)  # not the whole-trace MAD
+
+
+def test_subsampled_mad_error_on_white_noise_matches_theory():
+    # MAD of n iid Gaussian samples: rms relative error 1.166 / sqrt(n); the subsample and the
+    # whole trace share samples, so their difference has rms 1.166 sqrt(1/n_sub - 1/n_all)
+    from aekit.hits import _mad_sigma, spread_sample
+
+    rng = np.random.default_rng(21)
+    n_all, n_sub = 65_536, aekit.hits.THRESHOLD_SAMPLE
+    r = np.array([_mad_sigma(spread_sample(x, n_sub)) / _mad_sigma(x) - 1.0
+                  for x in rng.normal(0.0, 1.0, (80, n_all))])
+    expected = 1.166 * np.sqrt(1 / n_sub - 1 / n_all)  # 0.79 %
+    # the rms of 80 draws scatters by ~1/sqrt(2 x 80) = 8 %: a +-30 % band around theory
+    assert 0.7 * expected < np.sqrt(np.mean(r**2)) < 1.3 * expected
+    assert np.abs(r).max() < 5 * expected
 
 
 @pytest.mark.parametrize("kw", [{"interpolate": True}, {"pdt_s": None},
                                 {"threshold_v": 80.0}])
 def test_batched_options_equal_the_reference(kw):
     st = _stream(integer=False, seed=5)
-    _same(aekit.detect_hits(st, **kw), _reference(st, **kw))
+    _same(_detect(st, **kw), _reference(st, **kw))
 
 
 def test_traces_with_and_without_full_scale_use_each_their_own_clip_rule():
     st = _stream(clip_v=[300.0, None, 2000.0, None], seed=7)
-    fast = aekit.detect_hits(st, picker="exceedance")
+    fast = _detect(st, picker="exceedance")
     _same(fast, _reference(st, picker="exceedance"))
     assert fast["clipped"].any()  # the 300 V full scale is reached by the loud bursts
 
@@ -132,7 +172,7 @@ def test_long_trace_with_blocked_features_equals_the_reference():
     t = np.arange(1_600_000) / FS
     x += 5000 * np.sin(2 * np.pi * 150e3 * t) * (np.sin(2 * np.pi * 300 * t) > 0.3)
     st[0].data = np.round(x)
-    fast = aekit.detect_hits(st, picker="exceedance")
+    fast = _detect(st, picker="exceedance")
     ref = _reference(st, picker="exceedance")
     assert (fast["duration_s"] * FS).sum() > 2 * 2**18
     _same(fast, ref)
