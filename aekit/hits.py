@@ -128,6 +128,7 @@ def _threshold(
     threshold_sigma: float,
     pretrigger: int,
     sample: int | None = None,
+    abs_x: np.ndarray | None = None,
 ) -> float:
     """Threshold in volts: argument, else dB_AE argument, else the recorder's, else k sigma."""
     if threshold_v is not None:
@@ -138,7 +139,7 @@ def _threshold(
         thr = meta["threshold_v"]
     else:
         thr = threshold_sigma * _noise_sigma(
-            x, pretrigger, meta["layout"] == "triggered", sample
+            x, pretrigger, meta["layout"] == "triggered", sample, abs_x
         )
     if not (np.isfinite(thr) and thr > 0):
         raise InputError(
@@ -148,12 +149,23 @@ def _threshold(
     return thr
 
 
-def _mad_sigma(x: np.ndarray, axis: int | None = None) -> np.ndarray:
-    """Gaussian-consistent robust sigma: 1.4826 x median absolute deviation."""
+def _mad_sigma(
+    x: np.ndarray, axis: int | None = None, *, abs_x: np.ndarray | None = None
+) -> np.ndarray:
+    """Gaussian-consistent robust sigma: 1.4826 x median absolute deviation.
+
+    ``abs_x`` (1-D only): ``|x|`` already computed by the caller; when the median is exactly
+    0 (zero-offset ADC counts) the deviations are ``|x|`` and two passes are saved. It is
+    never modified.
+    """
     if axis is None:
         med = _median_of_ties(x)
         if med is None:
             d = _abs_dev(x)
+        elif med == 0.0 and abs_x is not None:
+            d = abs_x  # |x - 0| (x - 0 is x exactly, also for -0.0: |.| makes it +0.0)
+            mad = _median_of_ties(d)
+            return 1.4826 * (_median_inplace(d.copy()) if mad is None else mad)
         else:
             d = np.subtract(x, med)
             np.abs(d, out=d)
@@ -228,7 +240,8 @@ def spread_sample(x: np.ndarray, size: int) -> np.ndarray:
 
 
 def _noise_sigma(
-    x: np.ndarray, pretrigger: int, triggered: bool, sample: int | None = None
+    x: np.ndarray, pretrigger: int, triggered: bool, sample: int | None = None,
+    abs_x: np.ndarray | None = None,
 ) -> float:
     """Robust noise sigma (V) of a trace for the automatic threshold.
 
@@ -241,9 +254,9 @@ def _noise_sigma(
     if pretrigger >= 16:
         return float(_mad_sigma(x[:pretrigger]))
     if not triggered or len(x) < 1024:
-        if sample is not None and not triggered:
+        if sample is not None and not triggered and len(x) >= 2 * sample:
             return float(_mad_sigma(spread_sample(x, sample)))
-        return float(_mad_sigma(x))
+        return float(_mad_sigma(x, abs_x=abs_x))
     bs = 256
     nb = len(x) // bs
     return float(np.min(_mad_sigma(x[: nb * bs].reshape(nb, bs), axis=1)))
@@ -796,7 +809,8 @@ def detect_hits(
             if not all_finite:
                 raise _nonfinite_error(x, meta, tr)
             thr = _threshold(meta, x, threshold_v, threshold_db, threshold_sigma,
-                             meta["pretrigger"], threshold_sample)
+                             meta["pretrigger"], threshold_sample,
+                             None if meta["layout"] == "triggered" else a)
             full = clip_v if clip_v is not None else meta["clip_v"]
             arg = "threshold_v" if threshold_v is not None else "threshold_db"
             if full is not None and thr >= full and (threshold_v, threshold_db) != (None, None):

@@ -196,9 +196,14 @@ def test_peak_with_groups_equals_one_call_per_group():
 def test_mad_sigma_is_numpys_median_formula_exactly(n):
     rng = np.random.default_rng(n)
     for x in (rng.normal(size=n), np.round(rng.normal(0, 10, n)),
-              rng.integers(0, 3, n).astype(float), np.r_[np.zeros(n // 2), np.ones(n - n // 2)]):
+              rng.integers(0, 3, n).astype(float), np.r_[np.zeros(n // 2), np.ones(n - n // 2)],
+              rng.integers(-3, 4, n).astype(float), np.r_[np.zeros(n // 2 + 1), np.arange(n // 2)]):
         ref = 1.4826 * np.median(np.abs(x - np.median(x)))
         assert _mad_sigma(x) == ref
+        a = np.abs(x)
+        keep = a.copy()
+        assert _mad_sigma(x, abs_x=a) == ref  # |x| given: used when the median is 0
+        assert np.array_equal(a, keep)  # and left as it was
 
 
 def test_triggered_records_pick_as_one_block():
