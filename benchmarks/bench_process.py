@@ -118,6 +118,10 @@ def _measure(files: list[Path], rounds: int, **options) -> dict:
     }
 
 
+_KEYS = ("triggered_tradb", "continuous_mseed", "continuous_mseed_fixed_threshold",
+         "continuous_mseed_subsampled_threshold")
+
+
 def main(argv: list[str] | None = None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="smaller data, 2 rounds (< 60 s)")
@@ -133,6 +137,10 @@ def main(argv: list[str] | None = None) -> dict:
         res_c = _measure(cont, rounds)
         # the same files with a fixed recorder-style threshold: no whole-trace MAD pass
         res_f = _measure(cont, rounds, threshold_v=60.0)
+        # the automatic threshold from the MAD of a 16384-sample spread subsample
+        from aekit.hits import THRESHOLD_SAMPLE
+
+        res_s = _measure(cont, rounds, threshold_sample=THRESHOLD_SAMPLE)
     finally:
         shutil.rmtree(work, ignore_errors=True)
     res_t["what"] = ("Vallen .tradb from aekit.synthesize: 8 channels, 4096-sample records "
@@ -140,6 +148,9 @@ def main(argv: list[str] | None = None) -> dict:
     res_c["what"] = "MiniSEED STEIM2, 8 channels x 0.1 s at 1 MHz, 10 bursts per file"
     res_f["what"] = ("the continuous files with threshold_v=60 counts (6 noise rms) given, "
                      "instead of the automatic 6-sigma MAD threshold")
+    res_s["what"] = ("the continuous files with the automatic threshold from the MAD of 16384 "
+                     "samples spread over each trace (detect_hits(threshold_sample=16384)) "
+                     "instead of the exact whole-trace MAD (the default)")
     result = {
         "what": "whole chain (aekit.read + detect_hits per file, then build_events) against "
                 "obspy.read alone on the same files; best of interleaved rounds; timings are "
@@ -148,6 +159,7 @@ def main(argv: list[str] | None = None) -> dict:
         "triggered_tradb": res_t,
         "continuous_mseed": res_c,
         "continuous_mseed_fixed_threshold": res_f,
+        "continuous_mseed_subsampled_threshold": res_s,
         "rounds": rounds,
         "load_average_1min_at_start": load0,
         "versions": versions(),
@@ -156,7 +168,7 @@ def main(argv: list[str] | None = None) -> dict:
     args.out.mkdir(parents=True, exist_ok=True)
     write_json(result, args.out / "bench_process.json")
     _plot(result, args.out / "bench_process.png")
-    for key in ("triggered_tradb", "continuous_mseed", "continuous_mseed_fixed_threshold"):
+    for key in _KEYS:
         r = result[key]
         print(f"{key}: obspy.read {r['obspy_read_s']:.2f} s, chain {r['chain_s']:.2f} s "
               f"(read {r['chain_parts_s']['aekit_read']:.2f}, detect "
@@ -172,11 +184,11 @@ def _plot(r: dict, path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, 3, figsize=(14, 4.4))
-    for ax, key, title in zip(axes, ("triggered_tradb", "continuous_mseed",
-                                     "continuous_mseed_fixed_threshold"),
+    fig, axes = plt.subplots(1, 4, figsize=(18, 4.4))
+    for ax, key, title in zip(axes, _KEYS,
                               ("(a) triggered .tradb, 10 MHz", "(b) continuous MiniSEED, 1 MHz",
-                               "(b) with a fixed threshold_v (no MAD)"),
+                               "(b) with a fixed threshold_v (no MAD)",
+                               "(b) threshold_sample=16384 (subsampled MAD)"),
                               strict=True):
         d = r[key]
         p = d["chain_parts_s"]
@@ -188,6 +200,8 @@ def _plot(r: dict, path: Path) -> None:
             bottom += p[name]
         ax.axhline(2 * d["obspy_read_s"], color="k", ls="--", lw=0.8,
                    label="2 x obspy.read (target)")
+        top = max(bottom, 2 * d["obspy_read_s"])
+        ax.set_ylim(0, 1.45 * top)  # room for the legend above the bars and the target line
         ax.set_xticks([0, 1], ["obspy.read", "aekit chain"])
         ax.set_ylabel("wall time, s (best of rounds)")
         ax.set_title(f"{title}\n{d['files']} files, {d['traces']} traces, {d['hits']} hits: "
