@@ -859,6 +859,9 @@ def hit_features(
         raise ParameterError(f"lengths: must lie in [0, {n_smp}] samples")
     hdt = np.inf if hdt_s is None else hdt_s * fs
     pdt = np.inf if pdt_s is None else pdt_s * fs
+    if n_rec and n_smp and bool(np.all(ln == n_smp)):
+        return _hit_features_dense(data, fs, thr, onset, pretrigger, hdt, pdt, interpolate,
+                                   clip_v)
     f = segment_features(
         x,
         fs,
@@ -881,4 +884,43 @@ def hit_features(
         "peak_sample": np.where(has, f["peak"] - row0, -1),
     }
     out.update({k: v for k, v in f.items() if k not in ("first", "last", "peak")})
+    return pd.DataFrame(out)
+
+
+def _hit_features_dense(
+    data: np.ndarray,
+    fs: float,
+    thr: np.ndarray,
+    onset: np.ndarray | None,
+    pretrigger: int | np.ndarray,
+    hdt: float,
+    pdt: float,
+    interpolate: bool,
+    clip_v: float | np.ndarray | None,
+) -> pd.DataFrame:
+    """:func:`hit_features` of full-length records: :func:`record_features` block by block."""
+    n_rec, n_smp = data.shape
+    rows = max(1, min(n_rec, RECORD_BLOCK // n_smp))
+    work = RecordWork(rows, n_smp)
+    pre = np.broadcast_to(np.asarray(pretrigger, np.int64), (n_rec,))
+    on = None if onset is None else np.broadcast_to(np.asarray(onset, float), (n_rec,))
+    clip = None if clip_v is None else np.broadcast_to(np.asarray(clip_v, float), (n_rec,))
+    parts = []
+    for b0 in range(0, n_rec, rows):
+        b1 = min(b0 + rows, n_rec)
+        X = work.block(b1 - b0)
+        X[...] = data[b0:b1]
+        f = record_features(X, fs, thr[b0:b1], hdt_samples=hdt, pdt_samples=pdt,
+                            interpolate=interpolate,
+                            clip_v=None if clip is None else clip[b0:b1], work=work)
+        stop = noise_window_stop(f["first"], np.full(b1 - b0, n_smp), pre[b0:b1],
+                                 None if on is None else on[b0:b1])
+        f["rms_noise_v"] = record_noise_rms(work, b1 - b0, stop)
+        f["snr_db"] = snr_db(f["amplitude_v"], f["rms_noise_v"])
+        parts.append(f)
+    f = {k: np.concatenate([q[k] for q in parts]) for k in parts[0]}
+    out = {"start_sample": f["first"], "end_sample": f["last"], "peak_sample": f["peak"]}
+    for k in ("amplitude_v", "amplitude_db", "energy_eu", "signal_strength_vs", "duration_s",
+              "rise_time_s", "counts", "rms_noise_v", "snr_db", "clipped"):
+        out[k] = f[k]  # the column order of the flat path
     return pd.DataFrame(out)

@@ -17,6 +17,7 @@ import aekit
 import aekit.hits as hits_mod
 from aekit.features import (
     RecordWork,
+    hit_features,
     record_features,
     record_noise_rms,
     rms_v,
@@ -179,3 +180,18 @@ def test_nonfinite_record_reported_before_a_later_error():
     st[2].data[5] = 0.0
     with pytest.raises(InputError, match="unknown layout"):
         aekit.detect_hits(st)
+
+
+@pytest.mark.parametrize("kw", [{}, {"hdt_s": 60e-6, "pdt_s": 25e-6, "pretrigger": 200},
+                                {"clip_v": 0.8, "pretrigger": 100}])
+def test_hit_features_dense_equals_the_flat_path(kw):
+    # full-length records take the dense path; the same records padded by one column with
+    # lengths=n take the flat one (the padding lies outside every window)
+    rng = np.random.default_rng(17)
+    X = _records(150, 2000, rng, quantise=True)
+    onset = rng.uniform(-5, 2000, 150)
+    dense = hit_features(X, FS, 0.1, onset=onset, **kw)
+    flat = hit_features(np.pad(X, ((0, 0), (0, 1))), FS, 0.1, onset=onset,
+                        lengths=np.full(150, 2000), **kw)
+    pd.testing.assert_frame_equal(dense, flat, check_exact=True)
+    assert (dense["start_sample"] >= 0).sum() > 140
