@@ -355,26 +355,6 @@ def hit_chain(pos: np.ndarray, hdt: float, lockout: float) -> tuple[np.ndarray, 
     return first, run_last[runs]
 
 
-def _hits_of_trace(
-    pos: np.ndarray, hdt: float, lockout: float
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Per hit of one trace (exceedance positions ``pos``), its first/last index into them."""
-    j0, j1 = hit_chain(pos, hdt, lockout)
-    return pos, j0, j1, pos[j0]
-
-
-def _chunk_groups(lengths: np.ndarray) -> np.ndarray:
-    """Block label per hit as :func:`aekit.features.segment_features` splits one trace's hits.
-
-    The peak key depends on the call it is computed in (see :func:`aekit.features.peak`):
-    labelling the blocks keeps the batched result identical to one call per trace.
-    """
-    if int(lengths.sum()) > 2 * _CHUNK and len(lengths) > 1:
-        block = np.cumsum(lengths) // _CHUNK
-        return np.r_[0, np.cumsum(np.diff(block) != 0)]
-    return np.zeros(len(lengths), np.int64)
-
-
 def _continuous_batch(
     items: list[tuple[np.ndarray, dict[str, Any], float, float | None, np.ndarray]],
     fs: float,
@@ -390,11 +370,14 @@ def _continuous_batch(
 ) -> dict[str, np.ndarray]:
     """Hits of several continuous traces of one sampling rate, measured in one pass.
 
-    Per trace only the exceedance search and the hit chain run (a loop over traces, not hits);
-    the samples of all hits, all pick windows and all noise windows are gathered into compact
-    arrays, so the features take one call and the picker one 2-D call for all traces. Every
+    ``items``: (samples, metadata, threshold, full scale, exceedance positions) per trace. One
+    hit chain runs for all traces (laid on one axis, gap-separated); per trace only one gather
+    each of the hit, pick-window and noise samples into compact arrays (a loop over traces, not
+    hits), so the features take one call and the picker one 2-D call for all traces. Every
     per-hit reduction sees the same samples in the same order as one call per trace, so the
-    result is identical to it (tests/test_hits_speed_equivalence.py).
+    result is identical to it (tests/test_hits_speed_equivalence.py); the peak key is computed
+    per block of the trace as :func:`aekit.features.segment_features` would split it
+    (``group=``; see :func:`aekit.features.peak`).
     """
     half = pick_window // 2
     n_t = len(items)
@@ -739,9 +722,12 @@ def detect_hits(
         raise ParameterError(f"threshold_v: must be > 0 V, got {threshold_v!r}")
     if not threshold_sigma > 0:
         raise ParameterError(f"threshold_sigma: must be > 0, got {threshold_sigma!r}")
-    if threshold_sample is not None and not (
-        int(threshold_sample) == threshold_sample and threshold_sample >= 1024
-    ):
+    try:
+        sample_ok = threshold_sample is None or (
+            int(threshold_sample) == threshold_sample and threshold_sample >= 1024)
+    except (TypeError, ValueError, OverflowError):
+        sample_ok = False
+    if not sample_ok:
         raise ParameterError(
             f"threshold_sample: must be None or an integer >= 1024 samples, got "
             f"{threshold_sample!r}"

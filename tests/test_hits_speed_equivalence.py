@@ -13,6 +13,7 @@ import pytest
 from obspy import Stream, Trace, UTCDateTime
 
 import aekit
+import aekit.errors
 import aekit.hits
 from aekit.features import hit_spans, peak, rms_v, segment_features, snr_db
 from aekit.hits import _mad_sigma, hit_chain
@@ -123,6 +124,9 @@ def test_subsampled_threshold_equals_the_reference(integer):
     sub = fast.groupby("channel")["threshold_v"].first().to_numpy()
     whole = _detect(st).groupby("channel")["threshold_v"].first().to_numpy()
     assert not np.array_equal(sub, whole)  # not the whole-trace MAD
+    for bad in (100, 2048.5, "x"):
+        with pytest.raises(aekit.errors.ParameterError, match="threshold_sample"):
+            aekit.detect_hits(st, threshold_sample=bad)
 
 
 def test_subsampled_mad_error_on_white_noise_matches_theory():
