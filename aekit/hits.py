@@ -135,13 +135,13 @@ def _threshold(
         thr = float(threshold_v)
     elif threshold_db is not None:
         thr = 1e-6 * 10.0 ** (float(threshold_db) / 20.0)
-    elif np.isfinite(meta["threshold_v"]) and meta["threshold_v"] > 0:
+    elif math.isfinite(meta["threshold_v"]) and meta["threshold_v"] > 0:
         thr = meta["threshold_v"]
     else:
         thr = threshold_sigma * _noise_sigma(
             x, pretrigger, meta["layout"] == "triggered", sample, abs_x
         )
-    if not (np.isfinite(thr) and thr > 0):
+    if not (math.isfinite(thr) and thr > 0):
         raise InputError(
             f"{meta['file'] or 'trace'}: channel {meta['channel']}: no usable threshold "
             f"(got {thr!r} V; pass threshold_v or threshold_db)"
@@ -777,7 +777,7 @@ def detect_hits(
             if len(x) == 0:
                 continue
             data_free = threshold_v is not None or threshold_db is not None or (
-                np.isfinite(meta["threshold_v"]) and meta["threshold_v"] > 0)
+                math.isfinite(meta["threshold_v"]) and meta["threshold_v"] > 0)
             if meta["layout"] == "triggered":
                 if data_free:
                     unchecked.append((x, meta, tr))
