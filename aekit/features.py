@@ -628,6 +628,7 @@ def record_features(
     interpolate: bool = False,
     clip_v: float | np.ndarray | None = None,
     work: RecordWork | None = None,
+    defer_sparse: bool = False,
 ) -> dict[str, np.ndarray]:
     """Features of the first hit of each row of a 2-D block of equal-length records.
 
@@ -659,6 +660,11 @@ def record_features(
     work : RecordWork, optional
         Buffers to reuse (allocated here when not given). ``work.sq`` holds ``X**2`` on
         return, for :func:`record_noise_rms`.
+    defer_sparse : bool
+        Leave the rows that need the sparse path unmeasured and flag them in ``sparse``: the
+        caller collects them over many blocks and measures them in one
+        :func:`sparse_record_features` call (its fixed cost is ~0.3 ms per call), then
+        :func:`merge_record_features`. ``first`` and ``finite`` of those rows are final.
 
     Returns
     -------
@@ -737,25 +743,63 @@ def record_features(
         "clipped": clip_flag,
     }
     hi = np.flatnonzero(hard)
-    if len(hi):  # gaps that HDT or PDT may cut: the general (sparse) path for these rows
-        s0 = np.arange(len(hi), dtype=np.int64) * n
-        sub = segment_features(
-            X[hi].ravel(), fs, thr[hi], s0, s0 + n, hdt_samples=hdt_samples,
-            pdt_samples=pdt_samples, interpolate=interpolate,
-            clip_v=None if clip is None else clip[hi],
+    if len(hi) and not defer_sparse:  # gaps that HDT or PDT may cut: the sparse path
+        sub = sparse_record_features(
+            X[hi], fs, thr[hi], hdt_samples=hdt_samples, pdt_samples=pdt_samples,
+            interpolate=interpolate, clip_v=None if clip is None else clip[hi],
         )
-        for key in ("first", "last", "peak"):
-            out[key][hi] = np.where(sub[key] >= 0, sub[key] - s0, -1)
-        for key in ("amplitude_v", "energy_eu", "signal_strength_vs", "counts", "clipped"):
-            out[key][hi] = sub[key]
-    f, la, pk = out["first"], out["last"], out["peak"]
+        merge_record_features(out, hi, sub, fs)
     out["amplitude_db"] = amplitude_db(out["amplitude_v"])
-    out["duration_s"] = np.where(has, duration_s(f, la, fs), np.nan)
-    out["rise_time_s"] = np.where(has, rise_time_s(f, pk, fs), np.nan)
+    out["duration_s"] = np.where(has, duration_s(out["first"], out["last"], fs), np.nan)
+    out["rise_time_s"] = np.where(has, rise_time_s(out["first"], out["peak"], fs), np.nan)
     out["rms_noise_v"] = np.full(m, np.nan)
     out["snr_db"] = np.full(m, np.nan)
     out["finite"] = finite
+    if defer_sparse:
+        out["sparse"] = hard
     return out
+
+
+_SPARSE_KEYS = ("first", "last", "peak", "amplitude_v", "energy_eu", "signal_strength_vs",
+                "counts", "clipped")
+
+
+def sparse_record_features(
+    X: np.ndarray,
+    fs: float,
+    thr: np.ndarray,
+    *,
+    hdt_samples: float,
+    pdt_samples: float,
+    interpolate: bool,
+    clip_v: np.ndarray | None,
+) -> dict[str, np.ndarray]:
+    """The :func:`segment_features` of the rows of ``X`` (one window per row), sample
+    indices relative to the row: the rows :func:`record_features` cannot measure densely."""
+    m, n = X.shape
+    s0 = np.arange(m, dtype=np.int64) * n
+    sub = segment_features(
+        np.ascontiguousarray(X).ravel(), fs, thr, s0, s0 + n, hdt_samples=hdt_samples,
+        pdt_samples=pdt_samples, interpolate=interpolate, clip_v=clip_v,
+    )
+    for key in ("first", "last", "peak"):
+        sub[key] = np.where(sub[key] >= 0, sub[key] - s0, -1)
+    return sub
+
+
+def merge_record_features(
+    out: dict[str, np.ndarray], at: np.ndarray, sub: dict[str, np.ndarray], fs: float
+) -> None:
+    """Write :func:`sparse_record_features` results into rows ``at`` of ``out`` (in place);
+    the derived columns (dB, duration, rise time, SNR) of those rows are recomputed when
+    ``out`` already has them."""
+    for key in _SPARSE_KEYS:
+        out[key][at] = sub[key]
+    if "amplitude_db" in out:
+        out["amplitude_db"][at] = amplitude_db(sub["amplitude_v"])
+        out["duration_s"][at] = duration_s(sub["first"], sub["last"], fs)
+        out["rise_time_s"][at] = rise_time_s(sub["first"], sub["peak"], fs)
+        out["snr_db"][at] = snr_db(sub["amplitude_v"], out["rms_noise_v"][at])
 
 
 def record_noise_rms(

@@ -45,6 +45,7 @@ from aekit.features import (
     duration_s,
     energy_eu,
     interpolated_peak,
+    merge_record_features,
     noise_window_stop,
     peak,
     record_features,
@@ -54,6 +55,7 @@ from aekit.features import (
     segment_features,
     signal_strength_vs,
     snr_db,
+    sparse_record_features,
 )
 
 __all__ = ["HIT_COLUMNS", "THRESHOLD_SAMPLE", "detect_hits", "hit_chain", "spread_sample"]
@@ -602,6 +604,8 @@ def _triggered_dense(
         cl = [t[1]["clip_v"] for t in traces]
         clip = None if any(c is None for c in cl) else np.asarray(cl, float)
     parts: list[dict[str, np.ndarray]] = []
+    sparse_rows: list[np.ndarray] = []
+    sparse_x: list[np.ndarray] = []
     for b0 in range(0, m, rows):
         b1 = min(b0 + rows, m)
         mb = b1 - b0
@@ -611,9 +615,14 @@ def _triggered_dense(
         f = record_features(
             X, fs, thr[b0:b1], hdt_samples=hdt, pdt_samples=pdt, interpolate=interpolate,
             clip_v=clip if clip is None or np.ndim(clip) == 0 else clip[b0:b1], work=work,
+            defer_sparse=True,
         )
         if not f["finite"].all():
             raise _NonFinite("a record holds NaN/inf samples")
+        sp = np.flatnonzero(f.pop("sparse"))
+        if len(sp):  # measured together after the last block (one sparse call, not one per block)
+            sparse_rows.append(sp + b0)
+            sparse_x.append(X[sp])
         first = f["first"]
         has = first >= 0
         onset = first.astype(float)
@@ -637,6 +646,13 @@ def _triggered_dense(
         parts[-1]["_row"] = np.flatnonzero(has) + b0
     row = np.concatenate([p["_row"] for p in parts])
     out = {k: np.concatenate([p[k] for p in parts]) for k in parts[0] if k != "_row"}
+    if sparse_rows:
+        sr = np.concatenate(sparse_rows)
+        cl = None if clip is None else np.broadcast_to(np.asarray(clip, float), (m,))[sr]
+        sub = sparse_record_features(np.concatenate(sparse_x), fs, thr[sr], hdt_samples=hdt,
+                                     pdt_samples=pdt, interpolate=interpolate, clip_v=cl)
+        # these rows all have a hit (their first exceedance opened it): in the output table
+        merge_record_features(out, np.searchsorted(row, sr), sub, fs)
     for key in ("file", "channel", "record", "start_ns"):
         col = [traces[i][1][key] for i in row]
         out[key] = np.array(col, dtype=object if key == "file" else np.int64)
