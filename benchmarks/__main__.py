@@ -212,7 +212,16 @@ def write_report(runs: list[dict[str, Any]] | None = None, quick: bool | None = 
 
     all_path = DOCS / "bench_all.json"
     if runs is not None:
-        write_json({"quick": quick, "machine": machine(), "runs": runs}, all_path)
+        mach = machine()
+        runs = [{**r, "date_utc": r.get("date_utc", mach.get("date_utc"))} for r in runs]
+        old = json.loads(all_path.read_text()) if all_path.exists() else {}
+        if old.get("quick") == quick and len(runs) < len(available()):
+            # a subset rerun updates its rows and keeps the others (with their own dates)
+            prev = {r["name"]: {"date_utc": (old.get("machine") or {}).get("date_utc"), **r}
+                    for r in old.get("runs", [])}
+            prev.update({r["name"]: r for r in runs})
+            runs = [prev[n] for n in available() if n in prev]
+        write_json({"quick": quick, "machine": mach, "runs": runs}, all_path)
     summary = json.loads(all_path.read_text()) if all_path.exists() else {"runs": []}
     mach = summary.get("machine") or machine()
     mode = "--quick" if summary.get("quick") else "full"
@@ -231,11 +240,12 @@ def write_report(runs: list[dict[str, Any]] | None = None, quick: bool | None = 
         f"- last run: {mach.get('date_utc')} ({mode} mode)", "",
     ]
     if summary.get("runs"):
-        lines += ["## Last run", "", "| benchmark | status | wall time (s) | command |",
-                  "|---|---|---|---|"]
+        lines += ["## Last run", "",
+                  "| benchmark | status | wall time (s) | date (UTC) | command |",
+                  "|---|---|---|---|---|"]
         for r in summary["runs"]:
             lines.append(f"| {r['name']} | {r['status']} | {r['wall_s']:.1f} | "
-                         f"`{r['command']}` |")
+                         f"{r.get('date_utc', '')} | `{r['command']}` |")
         lines.append("")
     rows = []
     for name, path, what in HEADLINES:

@@ -325,6 +325,10 @@ def main(argv: list[str] | None = None) -> dict:
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
     quick = args.quick
+    # the small-N0 ratios first: after the 1e6-line catalogs the allocator's state makes
+    # small calls ~1.4x slower (measured: 1267x instead of 1670-1720x at N0 = 784)
+    ratio = [bench_ratio(n, repeat=30 if n < 5000 else 5) for n in
+             ([784] if quick else [784, 10_000, 100_000])]
     res = {
         "note": "wall-clock seconds on one core of a shared machine, measured side by side in "
                 "one run; compare ratios",
@@ -334,8 +338,7 @@ def main(argv: list[str] | None = None) -> dict:
         "engines": bench_engines(20_000 if quick else 100_000,
                                  [1e-3, 3e-4, 1e-4] if quick else [1e-3, 3e-4, 1e-4, 3e-5]),
         "first_call": bench_first_call(100_000 if quick else 1_000_000),
-        "ratio_1e-5": [bench_ratio(n, repeat=30 if n < 5000 else 5) for n in
-                       ([784] if quick else [784, 10_000, 100_000])],
+        "ratio_1e-5": ratio,
         "integrator": bench_integrator(
             [("paper", cdm.Params.preset("paper")),
              ("literal", cdm.Params.preset("literal"))],
