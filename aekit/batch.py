@@ -186,9 +186,19 @@ def detect_file(path: str, settings: Mapping[str, Any]) -> tuple[pd.DataFrame, i
         stream,
         picker=settings.get("picker"),
         threshold_db=settings.get("threshold_db"),
+        picker_options=settings.get("picker_options"),
         run_t0_ns=t0_ns,
     )
     return hits, t0_ns
+
+
+def _jsonable_options(options: Mapping[str, Any]) -> dict[str, Any]:
+    import json
+
+    try:
+        return json.loads(json.dumps(dict(options), sort_keys=True))
+    except (TypeError, ValueError) as exc:
+        raise ParameterError(f"picker_options: values must be JSON-able ({exc})") from None
 
 
 def _task_name(task: TaskFn) -> str:
@@ -341,6 +351,7 @@ def process(
     *,
     picker: str | None = None,
     threshold_db: float | None = None,
+    picker_options: Mapping[str, Any] | None = None,
     window: float = 30.0,
     load: str | os.PathLike[str] | pd.DataFrame | None = None,
     workers: int = 1,
@@ -364,6 +375,10 @@ def process(
         Onset picker name (``aekit.pickers.PICKERS``); None uses the default picker.
     threshold_db : float, optional
         Hit threshold in dB_AE (re 1 uV); None uses the recorder's threshold.
+    picker_options : mapping, optional
+        Keyword options of the picker (``aekit.detect_hits(picker_options=...)``), e.g.
+        ``{"burst": {"rise": 20e-6}}`` for the two-step picker on slowly rising bursts.
+        JSON-able values only: they are part of each input's part key.
     window : float
         Activity window length, s.
     load : path or DataFrame, optional
@@ -411,7 +426,9 @@ def process(
     files = expand_inputs(inputs)
     out = Path(out_dir)
     parts_dir = out / "parts"
-    settings = {"picker": picker, "threshold_db": threshold_db}
+    settings: dict[str, Any] = {"picker": picker, "threshold_db": threshold_db}
+    if picker_options:  # absent when not given: the part keys of plain runs stay as they were
+        settings["picker_options"] = _jsonable_options(picker_options)
     executor = Executor(workers, scheduler, None if scheduler_file is None else str(scheduler_file),
                         progress)
 

@@ -94,3 +94,24 @@ def test_mixed_time_bases_are_refused_not_expanded(tmp_path):
     with pytest.raises(InputError, match="time base"):
         process([*epoch, VALLEN / "sample.tradb"], tmp_path / "o", progress=False)
     assert len(list((tmp_path / "o" / "parts").glob("*.parquet"))) == 2  # kept for a rerun
+
+
+def test_picker_options_reach_detect_hits(inputs, tmp_path):
+    opts = {"burst": {"rise": 20e-6}}  # the two-step picker calibrated for a slow rise
+    s = process(inputs[:1], tmp_path / "a", post=events_post, picker_options=opts,
+                progress=False)
+    assert s.exit_code == 0 and s.settings["picker_options"] == opts
+    got = read_table(tmp_path / "a" / "hits.parquet")
+    st = aekit.read(str(Path(inputs[0]).absolute()))
+    t0 = min(int(tr.stats.aekit.t0_ns) for tr in st)
+    want = aekit.detect_hits(st, run_t0_ns=t0, picker_options=opts)
+    assert np.array_equal(got["onset_ns"].to_numpy(), np.sort(want["onset_ns"].to_numpy()))
+    default = process(inputs[:1], tmp_path / "b", post=events_post, progress=False)
+    assert "picker_options" not in default.settings  # plain runs keep their part keys
+    assert not np.array_equal(got["onset_ns"], read_table(tmp_path / "b" / "hits.parquet")
+                              ["onset_ns"])
+    # an option the picker does not know fails every input with that one ParameterError
+    bad = process(inputs[:1], tmp_path / "c", post=events_post,
+                  picker_options={"burst": {"nosuch": 1.0}}, progress=False, retries=0)
+    assert bad.n_failed == 1 and bad.failures["error_type"].tolist() == ["ParameterError"]
+    assert "nosuch" in bad.failures["message"].iloc[0]

@@ -376,7 +376,14 @@ def build_report(
     # waveforms
     from aekit.report.waveforms import example_waveforms
 
-    waves, wnotes = example_waveforms(run.hits, n=n_waveforms, matched=matched, picker=picker)
+    # re-pick as the run picked (its picker and options are in summary.json)
+    rs = run.summary.get("settings", {}) if isinstance(run.summary, dict) else {}
+    rs = rs if isinstance(rs, dict) else {}
+    w_picker = picker if picker is not None else rs.get("picker")
+    w_opts = rs.get("picker_options") if w_picker == rs.get("picker") else None
+    waves, wnotes = example_waveforms(run.hits, n=n_waveforms, matched=matched,
+                                      picker=w_picker,
+                                      picker_options=w_opts if isinstance(w_opts, dict) else None)
     notes.extend(wnotes)
     _fig("waveforms", figures.waveforms_figure(waves), stem, made)
     report["waveforms"] = [{k: v for k, v in w.items() if k not in ("data", "title")}

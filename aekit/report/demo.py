@@ -102,6 +102,26 @@ def headline(report: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
+def _picker_options(sopts: dict[str, Any]) -> dict[str, Any] | None:
+    """The two-step picker calibrated for the synthetic bursts' shape.
+
+    The picker's default calibration is for bursts with an abrupt onset; the synthetic ones
+    rise linearly over ``rise_s`` (20 us), so ~10 % of their onsets were picked ~2 us late. Its
+    calibration burst rises as 1 - exp(-t/rise), which has the same initial slope as the linear
+    ramp when rise = rise_s: the slope is what sets when a burst leaves the noise.
+    """
+    from aekit.pickers import DEFAULT_PICKER
+
+    if DEFAULT_PICKER != "two_step":
+        return None
+    import inspect
+
+    defaults = {k: v.default for k, v in inspect.signature(
+        __import__("aekit").synthesize).parameters.items()}
+    get = lambda k: float(sopts.get(k, defaults[k]))  # noqa: E731
+    return {"burst": {"f0": get("f0_hz"), "tau": get("decay_s"), "rise": get("rise_s")}}
+
+
 def run_demo(
     out_dir: str | os.PathLike[str],
     *,
@@ -196,7 +216,8 @@ def run_demo(
     proc = out / "processed"
     say("[3/5] process: read, pick, measure hits, build events, 30 s activity")
     t0 = time.perf_counter()
-    summary = aekit.process([rec], proc, load=load_path)  # progress bar on a terminal
+    summary = aekit.process([rec], proc, load=load_path,  # progress bar on a terminal
+                            picker_options=_picker_options(sopts))
     step("process", t0, f"{summary.n_hits} hits, {summary.n_events} events, "
          f"{summary.n_failed} failed file(s) -> {proc}")
 

@@ -49,6 +49,7 @@ def example_waveforms(
     n: int = 4,
     matched: pd.DataFrame | None = None,
     picker: str | None = None,
+    picker_options: dict[str, Any] | None = None,
 ) -> tuple[list[dict[str, Any]], list[str]]:
     """Read, re-pick and describe ``n`` example hits.
 
@@ -60,6 +61,8 @@ def example_waveforms(
         Output of :func:`aekit.report.analysis.match_truth`; adds the true arrival.
     picker : str, optional
         Picker for ``aekit.pick`` (default: the library default).
+    picker_options : dict, optional
+        Its options (as the run used them, e.g. the burst shape of the two-step picker).
 
     Returns
     -------
@@ -115,7 +118,7 @@ def example_waveforms(
             offset = max(0, int(onset) - _PRE)
             data = data[offset:int(onset) + _POST]
             onset -= offset
-        kwargs = {} if picker is None else {"method": picker}
+        kwargs = {**(picker_options or {}), **({} if picker is None else {"method": picker})}
         try:
             p = pick(data, fs, **kwargs)
             pk, quality = float(p.onset), float(p.quality)
