@@ -81,8 +81,8 @@ def test_demo_report_against_truth(demo):
     # every recorded true arrival is found as a hit, at the right time and amplitude
     assert t["matched_fraction"] > 0.95
     assert t["onset_error_us"]["median_abs"] < 2.0  # 2 µs = 10-20 samples at MHz rates
-    # the demo calibrates the picker for the synthetic 20 us rise: without it ~10 % of the
-    # onsets were ~2 us late (p90 2.1 us, median 0.36 us; with it 1.3 / 0.18 us, measured)
+    # the demo calibrates the picker for the synthetic 20 us rise: without it the median and
+    # p90 absolute onset errors were 0.36 / 2.1 us, with it 0.18 / 1.3 us (full demo, measured)
     assert t["onset_error_us"]["p90_abs"] < 1.7
     assert abs(t["onset_error_us"]["median"]) < 0.3
     assert 0.8 < t["amplitude_ratio"]["median"] < 1.25
