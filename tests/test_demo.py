@@ -81,10 +81,11 @@ def test_demo_report_against_truth(demo):
     # every recorded true arrival is found as a hit, at the right time and amplitude
     assert t["matched_fraction"] > 0.95
     assert t["onset_error_us"]["median_abs"] < 2.0  # 2 µs = 10-20 samples at MHz rates
-    # the demo calibrates the picker for the synthetic 20 us rise: without it the median and
-    # p90 absolute onset errors were 0.36 / 2.1 us, with it 0.18 / 1.3 us (full demo, measured)
-    assert t["onset_error_us"]["p90_abs"] < 1.7
-    assert abs(t["onset_error_us"]["median"]) < 0.3
+    # the demo calibrates the picker on the synthesizer's burst shape (20 us linear rise):
+    # median / p90 absolute onset error 0.36 / 2.1 us without it, 0.06 / 0.31 us with it
+    # (full demo, measured)
+    assert t["onset_error_us"]["p90_abs"] < 0.8
+    assert abs(t["onset_error_us"]["median"]) < 0.1
     assert 0.8 < t["amplitude_ratio"]["median"] < 1.25
     # events: as many found as true events were recorded (association may merge a few)
     assert abs(t["events_found"] - t["events_true"]) <= 0.1 * t["events_true"]

@@ -188,6 +188,49 @@ def test_two_step_calibration_for_another_burst_shape():
     assert own < 1.0  # measured 0.6
 
 
+def test_linear_rise_shape_is_the_synthesizers_burst():
+    from aekit.pickers import burst_shape
+    from aekit.synth.waveforms import BurstShape, burst
+
+    fs = 5e6
+    t = np.arange(-50, 2000) - 0.37  # samples since the arrival, fractional
+    want = np.where(t > 0, burst(t, BurstShape(150e3, 20e-6, 100e-6, fs)), 0.0)
+    got = burst_shape(t / fs, 150e3, 100e-6, 20e-6, rise_kind="linear")
+    assert np.max(np.abs(got - want)) < 1e-12
+    dense = burst_shape(np.linspace(0, 60e-6, 60001), 150e3, 100e-6, 20e-6, rise_kind="linear")
+    assert np.argmax(np.abs(dense)) == 20000 and np.max(np.abs(dense)) == 1.0  # crest at rise
+    with pytest.raises(ParameterError, match="rise_kind"):
+        burst_shape(t / fs, rise=20e-6, rise_kind="cubic")
+    with pytest.raises(ParameterError, match="rise_kind"):
+        pick(np.zeros((1, 4096)), FS, burst={"rise": 20e-6, "rise_kind": "cubic"})
+
+
+@pytest.mark.parametrize("snr", [25, 30, 45, 60])
+def test_two_step_calibrated_on_the_synthesizers_linear_rise(snr):
+    """aekit.synthesize's bursts (20 us linear rise, 5 MHz): their own calibration is unbiased.
+
+    Measured (400 records per SNR): median error -0.03..+0.03 us with rise_kind="linear",
+    against +1.2 us (25-35 dB) and -0.12 us (45-60 dB) with the exponential rise of the same
+    initial slope. Around 35-40 dB the picks switch between two modes (~1.3 us apart), so
+    those SNRs are not tested on the median.
+    """
+    from aekit.synth.waveforms import BurstShape, burst
+
+    fs, n = 5e6, 2048
+    rng = np.random.default_rng(snr)
+    on = rng.uniform(500, 530, 200)
+    t = np.arange(n)[None, :] - on[:, None]
+    x = np.where(t > 0, burst(t, BurstShape(150e3, 20e-6, 100e-6, fs)), 0.0)
+    x = x + 10 ** (-snr / 20) * rng.standard_normal(x.shape)
+    shape = {"f0": 150e3, "tau": 100e-6, "rise": 20e-6}
+    lin = (pick(x, fs, burst={**shape, "rise_kind": "linear"}).onset - on) / fs * 1e6
+    exp = (pick(x, fs, burst=shape).onset - on) / fs * 1e6
+    assert np.isfinite(lin).all()
+    assert abs(np.median(lin)) < 0.1  # us; 0.5 sample at 5 MHz
+    if snr <= 30:
+        assert np.median(exp) > 0.8  # the exponential-rise calibration picks these late
+
+
 def test_two_step_corrections_order(records):
     on, x = records[10]
     raw = np.nanmedian(pick(x, FS, correction="none").onset - on)

@@ -26,17 +26,32 @@ def _envelope(t: np.ndarray, tau: float, rise: float) -> np.ndarray:
     return env
 
 
+RISE_KINDS = ("exponential", "linear")
+
+
 def burst_shape(
-    t: ArrayLike, f0: float = 150e3, tau: float = 100e-6, rise: float = 0.0
+    t: ArrayLike, f0: float = 150e3, tau: float = 100e-6, rise: float = 0.0,
+    rise_kind: str = "exponential",
 ) -> np.ndarray:
     """Noise-free burst of unit peak amplitude at times ``t`` (s) after the onset (0 before).
 
-    ``s(t) = env(t) sin(2 pi f0 t) / peak`` with ``env = exp(-t / tau)`` (times
-    ``1 - exp(-t / rise)`` when ``rise > 0``).
+    ``rise_kind="exponential"`` (the spec's set-up): ``s(t) = env(t) sin(2 pi f0 t) / peak``
+    with ``env = exp(-t / tau)`` (times ``1 - exp(-t / rise)`` when ``rise > 0``).
+    ``rise_kind="linear"`` (the bursts of :func:`aekit.synthesize`): a linear rise over
+    ``rise`` s to a carrier crest, then the exponential decay,
+    ``s(t) = min(t / rise, exp(-(t - rise) / tau)) cos(2 pi f0 (t - rise))`` (peak 1 at t = rise).
     """
     t = np.asarray(t, dtype=np.float64)
     tp = np.maximum(t, 0.0)
-    s = _envelope(tp, tau, rise) * np.sin(2.0 * np.pi * f0 * tp) / _peak(f0, tau, rise)
+    if rise_kind == "linear" and rise > 0:
+        x = tp - rise
+        env = np.where(x < 0, tp / rise, np.exp(-np.maximum(x, 0.0) / tau))
+        s = env * np.cos(2.0 * np.pi * f0 * x)
+    elif rise_kind in RISE_KINDS:
+        s = _envelope(tp, tau, rise) * np.sin(2.0 * np.pi * f0 * tp) / _peak(f0, tau, rise)
+    else:
+        raise ParameterError(f"rise_kind: expected one of {', '.join(RISE_KINDS)}, "
+                             f"got {rise_kind!r}")
     return np.where(t > 0, s, 0.0)
 
 
@@ -51,6 +66,7 @@ def synthetic_burst(
     rise: float = 0.0,
     *,
     amplitude: float = 1.0,
+    rise_kind: str = "exponential",
 ) -> np.ndarray:
     """Records holding one decaying burst in white Gaussian noise.
 
@@ -70,9 +86,12 @@ def synthetic_burst(
     tau : float
         Decay time constant of the envelope, s.
     rise : float
-        Rise time constant, s (0: abrupt envelope, the spec set-up).
+        Rise time constant (exponential) or duration (linear), s (0: abrupt envelope, the spec
+        set-up).
     amplitude : float
         Peak amplitude of the noise-free burst (V).
+    rise_kind : {"exponential", "linear"}
+        Shape of the rise (see :func:`burst_shape`; "linear" is the synthesizer's burst).
 
     Returns
     -------
@@ -90,7 +109,7 @@ def synthetic_burst(
     on = np.atleast_1d(np.asarray(onset, dtype=np.float64))
     rng = np.random.default_rng(rng)
     t = (np.arange(int(n), dtype=np.float64)[None, :] - on[:, None]) / fs
-    x = amplitude * burst_shape(t, f0, tau, rise)
+    x = amplitude * burst_shape(t, f0, tau, rise, rise_kind)
     if snr_db is not None:
         snr = np.broadcast_to(np.asarray(snr_db, dtype=np.float64), on.shape)
         sigma = np.where(np.isfinite(snr), amplitude * 10.0 ** (-snr / 20.0), 0.0)

@@ -38,6 +38,7 @@ from aekit.pickers._common import (
     samples,
     windows,
 )
+from aekit.pickers.synthetic import RISE_KINDS
 
 _CAL_SNR_DB = np.arange(-3.0, 61.0, 3.0)  # raw SNR grid of the calibration (dB)
 _CAL_RECORDS = 64
@@ -142,7 +143,7 @@ def _stages(
 @lru_cache(maxsize=32)
 def _calibration(
     fs: float, lo: float, hi: float, order: int, L: int, block: int,
-    f0: float, tau: float, rise: float,
+    f0: float, tau: float, rise: float, rise_kind: str = "exponential",
 ) -> tuple[np.ndarray, np.ndarray]:
     """Delay (samples) against filtered SNR (dB) for the reference burst, monotone in SNR."""
     from aekit.pickers.synthetic import synthetic_burst
@@ -152,7 +153,8 @@ def _calibration(
     snr_f, delay = [], []
     for snr in _CAL_SNR_DB:
         on = n / 2 + rng.uniform(0.0, 1.0, _CAL_RECORDS)
-        x = synthetic_burst(n, fs, on, snr, rng, f0=f0, tau=tau, rise=rise)
+        x = synthetic_burst(n, fs, on, snr, rng, f0=f0, tau=tau, rise=rise,
+                            rise_kind=rise_kind)
         p, _, s, edge, _bad = _stages(x, fs, lo, hi, order, L, block)
         ok = ~edge & np.isfinite(s) & np.isfinite(p) & (np.abs(p - on) < L)
         if ok.sum() < _CAL_RECORDS // 2:
@@ -204,7 +206,8 @@ def two_step_pick(
     correction : {"calibrated", "constant", "none"}
         Delay correction: SNR-dependent calibrated delay, its high-SNR value only, or none.
     burst : dict, optional
-        Reference burst for the calibration: keys f0 (Hz), tau (s), rise (s).
+        Reference burst for the calibration: keys f0 (Hz), tau (s), rise (s) and rise_kind
+        ("exponential", the default, or "linear": the bursts of ``aekit.synthesize``).
 
     Returns
     -------
@@ -235,11 +238,17 @@ def two_step_pick(
     onset, peak, snr, edge, bad_x = _stages(x, fs, lo, hi, int(order), L, block, min_ratio)
     if correction != "none":
         shape = {"f0": 150e3, "tau": 100e-6, "rise": 0.0, **(burst or {})}
-        unknown = set(shape) - {"f0", "tau", "rise"}
+        unknown = set(shape) - {"f0", "tau", "rise", "rise_kind"}
         if unknown:
-            raise ParameterError(f"burst: unknown keys {sorted(unknown)} (use f0, tau, rise)")
+            raise ParameterError(
+                f"burst: unknown keys {sorted(unknown)} (use f0, tau, rise, rise_kind)")
+        kind = shape.get("rise_kind", "exponential")
+        if kind not in RISE_KINDS:
+            raise ParameterError(f"burst: rise_kind must be one of {', '.join(RISE_KINDS)}, "
+                                 f"got {kind!r}")
         cs, cd = _calibration(fs, lo, hi, int(order), L, block,
-                              float(shape["f0"]), float(shape["tau"]), float(shape["rise"]))
+                              float(shape["f0"]), float(shape["tau"]), float(shape["rise"]),
+                              kind)
         if correction == "constant":
             onset = onset - cd[-1]
         else:

@@ -106,9 +106,9 @@ def _picker_options(sopts: dict[str, Any]) -> dict[str, Any] | None:
     """The two-step picker calibrated for the synthetic bursts' shape.
 
     The picker's default calibration is for bursts with an abrupt onset; the synthetic ones
-    rise linearly over ``rise_s`` (20 us), so ~10 % of their onsets were picked ~2 us late. Its
-    calibration burst rises as 1 - exp(-t/rise), which has the same initial slope as the linear
-    ramp when rise = rise_s: the slope is what sets when a burst leaves the noise.
+    rise linearly over ``rise_s`` (20 us), and their weak hits (SNR < ~40 dB) were picked
+    ~1.3-2 us late. Calibrated on the synthesizer's own burst shape (``rise_kind="linear"``)
+    the median delay is corrected at every SNR.
     """
     from aekit.pickers import DEFAULT_PICKER
 
@@ -119,7 +119,8 @@ def _picker_options(sopts: dict[str, Any]) -> dict[str, Any] | None:
     defaults = {k: v.default for k, v in inspect.signature(
         __import__("aekit").synthesize).parameters.items()}
     get = lambda k: float(sopts.get(k, defaults[k]))  # noqa: E731
-    return {"burst": {"f0": get("f0_hz"), "tau": get("decay_s"), "rise": get("rise_s")}}
+    return {"burst": {"f0": get("f0_hz"), "tau": get("decay_s"), "rise": get("rise_s"),
+                      "rise_kind": "linear"}}
 
 
 def run_demo(
