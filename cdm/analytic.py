@@ -396,8 +396,16 @@ def _convolve_creation(f, x: np.ndarray, params: Any, *, grid_step: float | None
     if not h > 0:
         raise ParameterError(f"grid_step: must be > 0, got {grid_step!r}")
     fq = f(xf)  # f at the query points, shared by both resolutions
-    i_h = _exp_integrate(f, xf, fq, params.beta, h)
-    i_h2 = _exp_integrate(f, xf, fq, params.beta, h / 2.0)
+    # f on the h/2 grid once; its even nodes are the h grid exactly (2k * (h/2) == k * h in
+    # floating point), so the coarse pass costs no evaluation of f (a third of the work for
+    # the general-tau state sum). The h/2 grid always has 2n + 1 nodes: a node past the top
+    # changes no value the queries read (the recursion is causal).
+    n = max(math.ceil(top / h), 1)
+    nodes2 = np.arange(2 * n + 1) * (h / 2.0)
+    with np.errstate(over="ignore", invalid="ignore"):
+        fn2 = f(nodes2)
+    i_h = _exp_integrate(nodes2[::2], fn2[::2], xf, fq, params.beta, h)
+    i_h2 = _exp_integrate(nodes2, fn2, xf, fq, params.beta, h / 2.0)
     with np.errstate(invalid="ignore", over="ignore"):
         out = np.where(np.isfinite(i_h2) & np.isfinite(i_h), (4.0 * i_h2 - i_h) / 3.0, i_h2)
     out = np.where(xf > 0, out, 0.0)
@@ -416,12 +424,11 @@ def _weights(r: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return decay, a1, a0 - a1
 
 
-def _exp_integrate(f, xq: np.ndarray, fq: np.ndarray, beta: float, h: float) -> np.ndarray:
-    top = float(np.max(xq))
-    n = max(math.ceil(top / h), 1)
-    nodes = np.arange(n + 1) * h
+def _exp_integrate(nodes: np.ndarray, fn: np.ndarray, xq: np.ndarray, fq: np.ndarray,
+                   beta: float, h: float) -> np.ndarray:
+    """Integral at the query points xq from f on the uniform grid ``nodes`` (step h)."""
+    n = nodes.size - 1
     with np.errstate(over="ignore", invalid="ignore"):
-        fn = f(nodes)
         decay, wl, wr = _weights(np.array(h / beta))
         drive = np.empty(n + 1)
         drive[0] = 0.0
