@@ -110,17 +110,17 @@ def _picker_options(sopts: dict[str, Any]) -> dict[str, Any] | None:
     ~1.3-2 us late. Calibrated on the synthesizer's own burst shape (``rise_kind="linear"``)
     the median delay is corrected at every SNR.
     """
+    import inspect
+
     from aekit.pickers import DEFAULT_PICKER
+    from aekit.synth.synthesize import synthesize
 
     if DEFAULT_PICKER != "two_step":
         return None
-    import inspect
-
-    defaults = {k: v.default for k, v in inspect.signature(
-        __import__("aekit").synthesize).parameters.items()}
-    get = lambda k: float(sopts.get(k, defaults[k]))  # noqa: E731
-    return {"burst": {"f0": get("f0_hz"), "tau": get("decay_s"), "rise": get("rise_s"),
-                      "rise_kind": "linear"}}
+    # the burst the synthesizer used: the demo's overrides, else its own defaults
+    defaults = {k: v.default for k, v in inspect.signature(synthesize).parameters.items()}
+    f0, tau, rise = (float(sopts.get(k, defaults[k])) for k in ("f0_hz", "decay_s", "rise_s"))
+    return {"burst": {"f0": f0, "tau": tau, "rise": rise, "rise_kind": "linear"}}
 
 
 def run_demo(
