@@ -24,6 +24,7 @@ Only one run may write into an OUTDIR at a time.
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import time
@@ -49,6 +50,7 @@ from aekit.batch_parts import (
 from aekit.batch_timebase import extent_ns, iso_ns, split_time_base
 from aekit.errors import InputError, NotAvailableError, OutputError, ParameterError
 from aekit.tables import versions, write_json, write_table
+from aekit.windows import MAX_WINDOWS
 
 __all__ = ["FAILURE_COLUMNS", "ProcessSummary", "detect_file", "expand_inputs", "process"]
 
@@ -67,8 +69,6 @@ RECORDER_EXTENSIONS = frozenset(
 # _TASKS_PER_WORKER tasks per worker so that the load stays balanced.
 _GROUP_BYTES = 32 * 2**20
 _TASKS_PER_WORKER = 4
-#: refuse an activity table with more windows than this (a sign of mixed time bases)
-MAX_WINDOWS = 10_000_000
 
 TaskFn = Callable[[str, Mapping[str, Any]], "tuple[pd.DataFrame, int | None]"]
 
@@ -193,8 +193,6 @@ def detect_file(path: str, settings: Mapping[str, Any]) -> tuple[pd.DataFrame, i
 
 
 def _jsonable_options(options: Mapping[str, Any]) -> dict[str, Any]:
-    import json
-
     try:
         return json.loads(json.dumps(dict(options), sort_keys=True))
     except (TypeError, ValueError) as exc:
@@ -280,18 +278,6 @@ def _events_and_activity(
             f"events/activity: {exc.name} has not landed yet (the per-file parts are kept; "
             "rerun to resume)"
         ) from exc
-    if len(hits):
-        # mixed time bases (e.g. a .tradb without absolute start, ns since 0, beside MiniSEED
-        # files with epoch times) would ask for ~1e8 windows: say so instead of filling memory
-        span_s = float(hits["onset_s"].max())
-        if span_s / window > MAX_WINDOWS:
-            # name the outlier: often one file with a corrupted start time
-            last = hits["file"].iloc[int(np.argmax(hits["onset_s"].to_numpy()))]
-            raise InputError(
-                f"inputs: hits span {span_s:.3g} s from the run start, {span_s / window:.3g} "
-                f"windows of {window:g} s (> {MAX_WINDOWS:.0e}); latest hit in {last}; do the "
-                "files share one time base? (a .tradb without absolute start counts from 1970)"
-            )
     events = build_events(hits)
     load_curve = read_load_curve(load) if isinstance(load, (str, os.PathLike)) else load
     activity = window_activity(hits, events, window=window, load=load_curve)
@@ -306,9 +292,10 @@ def _drop_far_off_inputs(specs: list[dict[str, Any]], parts: list[tuple[pd.DataF
     windows and stop the whole batch (see :mod:`aekit.batch_timebase`); its part stays on
     disk, so the file is dropped again, cheaply, by a rerun.
     """
+    # one activity table spans at most MAX_WINDOWS windows (aekit.activity refuses more)
     extents = [extent_ns(df["onset_ns"].to_numpy() if "onset_ns" in df.columns and len(df)
                          else np.zeros(0, np.int64), t0) for df, t0 in parts]
-    max_span_s = MAX_WINDOWS * window
+    max_span_s = (MAX_WINDOWS - 1) * window  # the window holding the last hit counts too
     split = split_time_base(extents, max_span_s, names=[s["file"] for s in specs])
     n_kept = int(split.keep.sum())
     for s, ext, kept in zip(specs, extents, split.keep, strict=True):

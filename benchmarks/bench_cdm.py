@@ -92,28 +92,43 @@ first, first_cpu = time.perf_counter() - t0, time.process_time() - c0
 nbytes, events = int(df.memory_usage(index=False).sum()), len(df)
 del df
 reused, keep = touch_ms_per_mb(128)  # pages of the catalog, just freed
+del keep
+t0 = time.perf_counter()
+cdm.simulate(p, 0.1, seed=1)  # the same call again in this process
+second = time.perf_counter() - t0
 print(json.dumps({"first_s": first, "first_cpu_s": first_cpu, "catalog_bytes": nbytes,
-                  "events": events, "events_per_s": events / first,
+                  "events": events, "events_per_s": events / first, "second_s": second,
+                  "second_events_per_s": events / second,
                   "fresh_touch_ms_per_mb": fresh, "reused_touch_ms_per_mb": reused}))
 """
 
 
-def bench_first_call(n0: int) -> dict:
-    """cdm.simulate called once in a fresh process (imports warmed on a tiny run).
+#: glibc told to keep freed memory in the process (no trim, no mmap for big blocks)
+KEEP_MEMORY = {"MALLOC_TRIM_THRESHOLD_": str(2**36), "MALLOC_MMAP_THRESHOLD_": str(2**32)}
 
-    On this VM memory a process has never touched costs ~10x more to fault in than memory
-    it reuses; a big catalog's first call pays that for all of its columns. The same process
-    measures both touch costs so the JSON says how much of the first call it explains.
+
+def bench_first_call(n0: int, keep_memory: bool = False) -> dict:
+    """cdm.simulate called twice in a fresh process (imports warmed on a tiny run).
+
+    On this VM memory a process has never touched costs up to ~10x more to fault in than
+    memory it reuses; a big catalog's first call pays that for all of its columns. The same
+    process measures both touch costs, and a second call shows what is left once the memory
+    is there (with ``keep_memory`` glibc keeps the freed catalog for it instead of returning
+    it to the system).
     """
     import json
+    import os
     import subprocess
     import sys
 
+    env = {**os.environ, **(KEEP_MEMORY if keep_memory else {})}
     out = subprocess.run([sys.executable, "-c", _FRESH, str(n0)], capture_output=True,
-                         text=True, check=True)
+                         text=True, check=True, env=env)
     r = json.loads(out.stdout.strip().splitlines()[-1])
     r["N0"] = n0
-    print(f"first call in a fresh process, N0={n0}: {r['first_s']:.2f} s; catalog "
+    r["keep_memory"] = keep_memory
+    print(f"fresh process{' (malloc keeps memory)' if keep_memory else ''}, N0={n0}: first "
+          f"call {r['first_s']:.2f} s, second {r['second_s']:.2f} s; catalog "
           f"{r['catalog_bytes'] / 2**20:.0f} MB; first touch {r['fresh_touch_ms_per_mb']:.2f} "
           f"ms/MB vs reused {r['reused_touch_ms_per_mb']:.2f} ms/MB")
     return r
@@ -294,7 +309,13 @@ def tables_markdown(r: dict) -> str:
                 f"wall = {fc['events_per_s'] / 1e6:.1f} M events/s for a "
                 f"{fc['catalog_bytes'] / 2**20:.0f} MB catalog; first touch of memory "
                 f"{fc['fresh_touch_ms_per_mb']:.2f} ms/MB, reused "
-                f"{fc['reused_touch_ms_per_mb']:.2f} ms/MB."]
+                f"{fc['reused_touch_ms_per_mb']:.2f} ms/MB; second call in that process "
+                f"{fc['second_s']:.2f} s = {fc['second_events_per_s'] / 1e6:.1f} M events/s."]
+        km = r.get("first_call_keep_memory")
+        if km:
+            out += ["", f"The same with glibc keeping freed memory ({', '.join(KEEP_MEMORY)}): "
+                    f"first call {km['first_s']:.2f} s, second call {km['second_s']:.2f} s = "
+                    f"{km['second_events_per_s'] / 1e6:.1f} M events/s."]
     e = r["engines"]
     out += ["", f"Engines, paper preset, N0 = {e[0]['N0']:,}, eps_max = 0.1, exact mean size "
             f"{e[0]['exact_mean_size']:.4f}:", "",
@@ -338,6 +359,8 @@ def main(argv: list[str] | None = None) -> dict:
         "engines": bench_engines(20_000 if quick else 100_000,
                                  [1e-3, 3e-4, 1e-4] if quick else [1e-3, 3e-4, 1e-4, 3e-5]),
         "first_call": bench_first_call(100_000 if quick else 1_000_000),
+        "first_call_keep_memory": bench_first_call(100_000 if quick else 1_000_000,
+                                                   keep_memory=True),
         "ratio_1e-5": ratio,
         "integrator": bench_integrator(
             [("paper", cdm.Params.preset("paper")),

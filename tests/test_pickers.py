@@ -209,10 +209,10 @@ def test_linear_rise_shape_is_the_synthesizers_burst():
 def test_two_step_calibrated_on_the_synthesizers_linear_rise(snr):
     """aekit.synthesize's bursts (20 us linear rise, 5 MHz): their own calibration is unbiased.
 
-    Measured (400 records per SNR): median error -0.03..+0.03 us with rise_kind="linear",
-    against +1.2 us (25-35 dB) and -0.12 us (45-60 dB) with the exponential rise of the same
-    initial slope. Around 35-40 dB the picks switch between two modes (~1.3 us apart), so
-    those SNRs are not tested on the median.
+    benchmarks/bench_rise.py (400 records per SNR): medians +0.06, +0.03, +0.01, -0.01 us at
+    25, 30, 45, 60 dB with rise_kind="linear", against +1.22 and +1.25 us at 25 and 30 dB with
+    the exponential rise of the same initial slope. Around 35-40 dB the picks switch between two
+    modes (~1.3 us apart), so those SNRs are not tested on the median.
     """
     from aekit.synth.waveforms import BurstShape, burst
 

@@ -41,17 +41,18 @@ def burst_shape(
     ``rise`` s to a carrier crest, then the exponential decay,
     ``s(t) = min(t / rise, exp(-(t - rise) / tau)) cos(2 pi f0 (t - rise))`` (peak 1 at t = rise).
     """
-    t = np.asarray(t, dtype=np.float64)
-    tp = np.maximum(t, 0.0)
-    if rise_kind == "linear" and rise > 0:
-        x = tp - rise
-        env = np.where(x < 0, tp / rise, np.exp(-np.maximum(x, 0.0) / tau))
-        s = env * np.cos(2.0 * np.pi * f0 * x)
-    elif rise_kind in RISE_KINDS:
-        s = _envelope(tp, tau, rise) * np.sin(2.0 * np.pi * f0 * tp) / _peak(f0, tau, rise)
-    else:
+    if rise_kind not in RISE_KINDS:
         raise ParameterError(f"rise_kind: expected one of {', '.join(RISE_KINDS)}, "
                              f"got {rise_kind!r}")
+    t = np.asarray(t, dtype=np.float64)
+    tp = np.maximum(t, 0.0)
+    if rise_kind == "linear":
+        x = tp - rise
+        ramp = tp / rise if rise > 0 else np.ones_like(tp)  # (only used where x < 0)
+        env = np.where(x < 0, ramp, np.exp(-np.maximum(x, 0.0) / tau))
+        s = env * np.cos(2.0 * np.pi * f0 * x)
+    else:
+        s = _envelope(tp, tau, rise) * np.sin(2.0 * np.pi * f0 * tp) / _peak(f0, tau, rise)
     return np.where(t > 0, s, 0.0)
 
 

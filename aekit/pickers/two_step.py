@@ -38,7 +38,6 @@ from aekit.pickers._common import (
     samples,
     windows,
 )
-from aekit.pickers.synthetic import RISE_KINDS
 
 _CAL_SNR_DB = np.arange(-3.0, 61.0, 3.0)  # raw SNR grid of the calibration (dB)
 _CAL_RECORDS = 64
@@ -242,13 +241,10 @@ def two_step_pick(
         if unknown:
             raise ParameterError(
                 f"burst: unknown keys {sorted(unknown)} (use f0, tau, rise, rise_kind)")
-        kind = shape.get("rise_kind", "exponential")
-        if kind not in RISE_KINDS:
-            raise ParameterError(f"burst: rise_kind must be one of {', '.join(RISE_KINDS)}, "
-                                 f"got {kind!r}")
+        # an unknown rise_kind is refused by the calibration's synthetic_burst
         cs, cd = _calibration(fs, lo, hi, int(order), L, block,
                               float(shape["f0"]), float(shape["tau"]), float(shape["rise"]),
-                              kind)
+                              str(shape.get("rise_kind", "exponential")))
         if correction == "constant":
             onset = onset - cd[-1]
         else:
