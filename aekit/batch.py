@@ -165,6 +165,9 @@ def expand_inputs(inputs: str | os.PathLike[str] | Iterable[str | os.PathLike[st
 # --------------------------------------------------------------------------- tasks
 
 
+READ_OPTIONS: dict[str, Any] = {"dtype": None}
+
+
 def detect_file(path: str, settings: Mapping[str, Any]) -> tuple[pd.DataFrame, int | None]:
     """Default task: ``aekit.read`` + ``aekit.detect_hits`` on one recorder file.
 
@@ -173,7 +176,9 @@ def detect_file(path: str, settings: Mapping[str, Any]) -> tuple[pd.DataFrame, i
     """
     import aekit
 
-    stream = aekit.read(path)
+    # the reader's own sample type: detect_hits measures integer counts without a float64
+    # copy of every trace (same hits, bit for bit)
+    stream = aekit.read(path, **READ_OPTIONS)
     if len(stream) == 0:
         raise InputError(f"{path}: no traces")
     t0s = []

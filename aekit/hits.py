@@ -205,11 +205,14 @@ def _median_of_ties(x: np.ndarray) -> float | None:
     if n < 1024:
         return None
     sub = np.partition(x[::16], len(x[::16]) // 2)
-    g = float(sub[len(sub) // 2])
-    if np.count_nonzero(sub == g) < 4 or not np.isfinite(g + g):
+    # compared as x's own type: integer counts against a float would be cast sample by
+    # sample (2.5x slower, measured on 1e5 int32 samples)
+    gv = sub[len(sub) // 2]
+    g = float(gv)
+    if np.count_nonzero(sub == gv) < 4 or not np.isfinite(g + g):
         return None
-    below = np.count_nonzero(x < g)
-    at_or_below = below + np.count_nonzero(x == g)
+    below = np.count_nonzero(x < gv)
+    at_or_below = below + np.count_nonzero(x == gv)
     k = n // 2
     lo = k - 1 if n % 2 == 0 else k
     if below <= lo and k < at_or_below:
@@ -311,6 +314,50 @@ def _pick(
 
 
 # ----------------------------------------------------------------------------- continuous hits
+def _gather(x: np.ndarray, idx: np.ndarray, out: np.ndarray) -> None:
+    """``out[:] = x[idx]`` as float64 (x: float64, or integer counts of a continuous trace)."""
+    if x.dtype == out.dtype:
+        np.take(x, idx, out=out)
+    else:  # exact: integer counts of up to 53 bits are float64 values
+        out[:] = x[idx]
+
+
+def _native_counts(x: np.ndarray) -> bool:
+    """Whether a continuous trace is measured on its integer counts (no float64 copy)."""
+    return x.dtype.kind in "iu" and x.dtype.itemsize <= 8
+
+
+def _abs_into(x: np.ndarray, buf: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``|x|`` exactly, into a reused buffer of x's dtype (grown when short): (|x|, buffer).
+
+    Signed integers: ``np.abs`` wraps the most negative value (|-2**31| is -2**31 in int32),
+    whose bits read as the unsigned type are the right magnitude, so the unsigned view of
+    the result is exact for every value. Unsigned integers are their own magnitude.
+    """
+    if x.dtype.kind == "u":
+        return x, buf
+    if buf.dtype != x.dtype or len(buf) < len(x):
+        buf = np.empty(len(x), dtype=x.dtype)
+    a = np.abs(x, out=buf[: len(x)])
+    if x.dtype.kind == "i":
+        a = a.view(np.dtype(f"u{x.dtype.itemsize}"))
+    return a, buf
+
+
+def _at_least(a: np.ndarray, thr: float) -> np.ndarray:
+    """``a >= thr`` (a: magnitudes, float or unsigned integer; thr > 0).
+
+    For integers it is ``a >= ceil(thr)`` in a's own type, the same samples without the
+    per-sample cast of an integer-to-float comparison (~2.8x faster on 1e5 samples).
+    """
+    if a.dtype.kind != "u":
+        return a >= thr
+    t = math.ceil(thr)
+    if t > np.iinfo(a.dtype).max:
+        return np.zeros(len(a), dtype=bool)
+    return a >= a.dtype.type(t)
+
+
 def hit_chain(pos: np.ndarray, hdt: float, lockout: float) -> tuple[np.ndarray, np.ndarray]:
     """Split sorted exceedance positions into hits with hit definition and lockout times.
 
@@ -407,7 +454,7 @@ def _continuous_batch(
     idx = _ranges(first, last + 1)  # sample index in its trace of every compact sample
     xc = np.empty(len(idx))
     for t in range(n_t):  # a loop over traces (one gather each), not over hits
-        np.take(items[t][0], idx[sb[t] : sb[t + 1]], out=xc[sb[t] : sb[t + 1]])
+        _gather(items[t][0], idx[sb[t] : sb[t + 1]], xc[sb[t] : sb[t + 1]])
     # peak groups: the blocks segment_features would split each trace's hits into
     ht = hb[tr]  # first hit of the trace of every hit
     cs = np.cumsum(n) - (np.cumsum(n) - n)[ht] if nh else n
@@ -484,7 +531,7 @@ def _continuous_batch(
     nx = np.empty(len(nidx))
     nb = np.append(np.cumsum(nn) - nn, len(nidx))[np.searchsorted(tr[ok], np.arange(n_t + 1))]
     for t in range(n_t):
-        np.take(items[t][0], nidx[nb[t] : nb[t + 1]], out=nx[nb[t] : nb[t + 1]])
+        _gather(items[t][0], nidx[nb[t] : nb[t + 1]], nx[nb[t] : nb[t + 1]])
     rms = np.full(nh, np.nan)
     rms[ok] = np.sqrt(_seg_sum(np.square(nx), nn) / nn)
     f["rms_noise_v"] = rms
@@ -789,7 +836,12 @@ def detect_hits(
             fs = float(tr.stats.sampling_rate)
             if not fs > 0:
                 raise InputError(f"{meta['file'] or tr.id}: sampling rate {fs} Hz is not usable")
-            x = np.asarray(tr.data, dtype=np.float64)
+            x = np.asarray(tr.data)
+            if meta["layout"] != "continuous" or not _native_counts(x):
+                # float64 so that no feature can overflow integer arithmetic (x**2 of int32);
+                # continuous integer counts are kept: only the samples of hits, pick windows
+                # and noise windows are gathered into float64 (the same values: exact)
+                x = np.asarray(x, dtype=np.float64)
             if len(x) == 0:
                 continue
             data_free = threshold_v is not None or threshold_db is not None or (
@@ -804,10 +856,8 @@ def detect_hits(
                 # |v| once, into a reused buffer (no fresh 0.8 MB per trace): its maximum proves
                 # every sample finite (NaN and inf propagate through max), and the exceedances
                 # are read from it once the threshold is known (one pass instead of three)
-                if len(abs_buf) < len(x):
-                    abs_buf = np.empty(len(x))
-                a = np.abs(x, out=abs_buf[: len(x)])
-                all_finite = math.isfinite(a.max())
+                a, abs_buf = _abs_into(x, abs_buf)
+                all_finite = x.dtype.kind != "f" or math.isfinite(a.max())
             if not all_finite:
                 raise _nonfinite_error(x, meta, tr)
             thr = _threshold(meta, x, threshold_v, threshold_db, threshold_sigma,
@@ -830,7 +880,7 @@ def detect_hits(
                 flush()
             batch_fs = fs
             # |v| >= thr: the same samples as (x >= thr) | (x <= -thr), abs is exact
-            batch.append((x, meta, thr, full, np.flatnonzero(a >= thr)))
+            batch.append((x, meta, thr, full, np.flatnonzero(_at_least(a, thr))))
         flush()
         for fs, traces in triggered.items():
             f = _triggered_hits(

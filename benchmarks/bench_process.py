@@ -72,6 +72,7 @@ def _obspy_read(files: list[Path]) -> dict:
 def _chain(files: list[Path], **options) -> dict:
     """read + detect_hits per file (as aekit process), then build_events on all hits."""
     import aekit
+    from aekit.batch import READ_OPTIONS
 
     t_read = t_det = 0.0
     parts = []
@@ -79,7 +80,7 @@ def _chain(files: list[Path], **options) -> dict:
     t_all = time.perf_counter()
     for p in files:
         t0 = time.perf_counter()
-        st = aekit.read(str(p))
+        st = aekit.read(str(p), **READ_OPTIONS)  # as aekit.batch.detect_file reads
         t1 = time.perf_counter()
         run_t0 = min(int(tr.stats.aekit.t0_ns) for tr in st)
         parts.append(aekit.detect_hits(st, run_t0_ns=run_t0, **options))

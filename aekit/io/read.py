@@ -104,6 +104,51 @@ def _format_checks() -> tuple[tuple[str, Any], ...]:
     return tuple(checks)
 
 
+# obspy.read's own keywords (it trims, converts or decompresses after the format's reader):
+# with any of them the read goes through obspy.read, without them straight to the reader
+_OBSPY_READ_KEYWORDS = frozenset(
+    {"starttime", "endtime", "nearest_sample", "dtype", "apply_calib", "check_compression"}
+)
+
+
+@functools.lru_cache(maxsize=None)
+def _plugin_reader(name: str) -> Any:
+    """The ``readFormat`` function of ObsPy's waveform plugin ``name``, looked up once.
+
+    ``obspy.read(path, format=name)`` spends ~1.4 ms per MiniSEED file (28 % of the read,
+    measured on the benchmark files of benchmarks/bench_process.py) around this function:
+    the ``glob`` of the path, the archive probes of its decompression decorator (which open
+    the file twice more), and the entry point's package metadata, parsed again on every call.
+    aekit detects the format itself and never reads archives (a compressed file is an
+    unknown format), so it calls the reader directly, as obspy.read's ``_read`` does, with
+    the same arguments.
+    """
+    from obspy.core.util.base import ENTRY_POINTS
+    from obspy.core.util.misc import buffered_load_entry_point
+
+    ep = ENTRY_POINTS["waveform"][name]
+    return buffered_load_entry_point(ep.dist.name, f"obspy.plugin.waveform.{name}", "readFormat")
+
+
+def _obspy_read(path: Path, name: str, kw: dict[str, Any]) -> Stream:
+    """``obspy.read(str(path), format=name, **kw)``, calling the plugin directly when it can."""
+    if _OBSPY_READ_KEYWORDS.isdisjoint(kw):
+        try:
+            reader = _plugin_reader(name)
+        except (KeyError, ImportError):  # not a waveform plugin: obspy.read says so
+            reader = None
+        if reader is not None:
+            # obspy.read's defaults, passed on to every reader as it does
+            st = reader(str(path), starttime=None, endtime=None, nearest_sample=True,
+                        format=name, **{"headonly": False, **kw})
+            for tr in st:
+                tr.stats._format = name
+            return st
+    import obspy
+
+    return obspy.read(str(path), format=name, **kw)
+
+
 def detect_format(path: str | os.PathLike[str]) -> str:
     """Name of the ObsPy waveform format of ``path`` (``TRADB`` included, PICKLE never).
 
@@ -127,8 +172,6 @@ def detect_format(path: str | os.PathLike[str]) -> str:
 
 
 def _read_one(path: Path, fmt: str | None, kwargs: dict[str, Any]) -> tuple[Stream, str]:
-    import obspy
-
     if not path.exists():
         raise InputError(f"{path}: no such file")
     if path.is_dir():
@@ -147,7 +190,7 @@ def _read_one(path: Path, fmt: str | None, kwargs: dict[str, Any]) -> tuple[Stre
             return _read_isolated(path, name, kw), name
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # readers warn on corrupt records; we check below
-            st = obspy.read(str(path), format=name, **kw)
+            st = _obspy_read(path, name, kw)
     except InputError:
         raise
     except (Exception, MemoryError) as exc:  # every reader has its own exception types
@@ -392,6 +435,7 @@ def read(
     errors: str = "raise",
     allow_mixed_rates: bool = False,
     headonly: bool = False,
+    dtype: Any = np.float64,
     **kwargs: Any,
 ) -> Stream:
     """Read recorder files into one Stream with ``tr.stats.aekit`` on every Trace.
@@ -419,14 +463,21 @@ def read(
         Accept different sampling rates within one file.
     headonly : bool
         Read headers only (no samples, no sample checks).
+    dtype : numpy dtype or None
+        Sample type of every trace (default float64: integer counts cannot overflow in
+        arithmetic such as x**2). None keeps the reader's own: int32 counts for MiniSEED
+        STEIM, float32 for SAC, float64 volts for ``.tradb``; that saves a conversion and
+        up to half the memory, and :func:`aekit.detect_hits` measures integer counts as they
+        are (``aekit process`` reads so).
     **kwargs
         Passed to the format's reader.
 
     Returns
     -------
     Stream
-        Traces of all files in input order. Samples: float64 volts for ``.tradb``; ObsPy
-        formats keep their units (as float64). Times: ``stats.aekit.start_ns`` (int ns).
+        Traces of all files in input order. Samples: volts for ``.tradb``; ObsPy formats
+        keep their units (counts for MiniSEED); as ``dtype``. Times: ``stats.aekit.start_ns``
+        (int ns).
 
     Raises
     ------
@@ -437,6 +488,13 @@ def read(
     """
     if errors not in ("raise", "skip"):
         raise ParameterError(f"errors: expected 'raise' or 'skip', got {errors!r}")
+    if dtype is not None:
+        try:
+            dtype = np.dtype(dtype)
+        except TypeError:
+            raise ParameterError(f"dtype: not a numpy dtype: {dtype!r}") from None
+        if dtype.kind not in "iuf":
+            raise ParameterError(f"dtype: expected an integer or float type, got {dtype}")
     if layout not in (None, *_LAYOUTS):
         raise ParameterError(f"layout: expected triggered or continuous, got {layout!r}")
     if pretrigger is not None and (int(pretrigger) != pretrigger or pretrigger < 0):
@@ -463,9 +521,9 @@ def read(
             raise InputError(f"{path}: file holds no trace")
         if not headonly:  # before the float64 conversion: integer samples cannot be NaN
             st = _check(st, path, errors, allow_mixed_rates)
-        for tr in st:
-            if tr.data.dtype != np.float64:
-                # float64 so that features cannot overflow integer arithmetic (x**2 of int32)
-                tr.data = tr.data.astype(np.float64)
+        if dtype is not None:
+            for tr in st:
+                if tr.data.dtype != dtype:
+                    tr.data = tr.data.astype(dtype)
         out.extend(st.traces)
     return out
