@@ -23,6 +23,7 @@ Times: ``onset_ns = start_ns + round(onset_sample * 1e9 / fs)`` (int64 ns, absol
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Mapping
 from typing import Any
@@ -193,29 +194,46 @@ def _median_inplace(p: np.ndarray) -> float:
     return (float(p[:k].max()) + hi) / 2.0
 
 
-def _median_of_ties(x: np.ndarray) -> float | None:
+def _median_of_ties(x: np.ndarray, tries: int = 3) -> float | None:
     """Exact median of a finite 1-D array when it sits in a block of tied values, else None.
 
-    Integer-valued recorder data (ADC counts) tie heavily: the median of every 16th sample
+    Integer-valued recorder data (ADC counts) tie heavily: the median of ~2048 spread samples
     is then usually the median, and two counting passes prove it (the middle rank(s) lie in
-    [count(x < g), count(x <= g))), about 3x cheaper than a partition. Untied data fail the
-    cheap test on the subsample and go to the partition.
+    [count(x < g), count(x <= g))), about 3x cheaper than a partition. When the counts show
+    the median below (above) the guess, the next smaller (larger) value of the subsample is
+    tried, up to ``tries`` values (for noise of ~10 counts the first guess of the median of
+    |x| misses in ~1 trace of 4; a retry costs 2 passes, a partition ~25). Untied data fail
+    the cheap test on the subsample and go to the partition. The guesses only decide which
+    values the counts test, never the result.
     """
     n = len(x)
     if n < 1024:
         return None
-    sub = np.partition(x[::16], len(x[::16]) // 2)
+    sub = x[:: max(n // 2048, 1)]
+    mid = len(sub) // 2
+    sub = np.partition(sub, mid)
     # compared as x's own type: integer counts against a float would be cast sample by
     # sample (2.5x slower, measured on 1e5 int32 samples)
-    gv = sub[len(sub) // 2]
-    g = float(gv)
-    if np.count_nonzero(sub == gv) < 4 or not np.isfinite(g + g):
+    gv = sub[mid]
+    if np.count_nonzero(sub == gv) < 4 or not np.isfinite(float(gv) * 2):
         return None
-    below = np.count_nonzero(x < gv)
-    at_or_below = below + np.count_nonzero(x == gv)
     k = n // 2
     lo = k - 1 if n % 2 == 0 else k
-    if below <= lo and k < at_or_below:
+    for _ in range(tries):
+        below = np.count_nonzero(x < gv)
+        if below > lo:  # the middle rank(s) lie below gv
+            cand = sub[:mid][sub[:mid] < gv]
+            if not cand.size:
+                return None
+            gv = cand.max()
+            continue
+        if k >= below + np.count_nonzero(x == gv):  # above gv (or straddling it)
+            cand = sub[mid + 1 :][sub[mid + 1 :] > gv]
+            if not cand.size:
+                return None
+            gv = cand.min()
+            continue
+        g = float(gv)
         return (g + g) / 2.0  # np.median's mean of the two middle values (both g)
     return None
 
@@ -923,12 +941,66 @@ def _assemble(parts: list[dict[str, np.ndarray]], run_t0_ns: int) -> pd.DataFram
     col["record"] = col["record"].astype(np.int64)
     # stable sort by onset then channel (np.lexsort is stable; the last key is the primary)
     order = np.lexsort((col["channel"], onset_ns))
-    out = {k: col[k][order] for k in HIT_COLUMNS}
     # string columns built as pandas' str arrays directly: the DataFrame then needs no dtype
-    # inference on object columns (~40 % of this function's time on a 70-hit file)
-    for k in ("file", "picker"):
-        out[k] = pd.array(out[k].astype(str), dtype="str")
-    return pd.DataFrame(out, copy=False)
+    # inference on object columns
+    text = {k: _str_array(col[k][order]) for k in _STR_COLUMNS}
+    try:
+        from pandas.api.internals import create_dataframe_from_blocks
+    except ImportError:  # pandas < 3: one array per column
+        out = {k: text[k] if k in text else col[k][order] for k in HIT_COLUMNS}
+        return pd.DataFrame(out, copy=False)
+    # one 2-D block per dtype, filled in sorted order: a DataFrame from a dict of 19 arrays
+    # costs ~0.2 ms (per file: 1/20 of a whole MiniSEED read), from its blocks ~20 us
+    columns, layout = _hit_layout()
+    blocks: list[tuple[Any, np.ndarray]] = []
+    for dtype, names, at in layout:
+        block = np.empty((len(names), len(order)), dtype=dtype)
+        for i, k in enumerate(names):
+            np.take(col[k], order, out=block[i])
+        blocks.append((block, at))
+    blocks += [(text[k], np.array([HIT_COLUMNS.index(k)])) for k in _STR_COLUMNS]
+    return create_dataframe_from_blocks(blocks, index=pd.RangeIndex(len(order)), columns=columns)
+
+
+_STR_COLUMNS = ("file", "picker")
+
+
+@functools.cache
+def _str_dtype() -> Any:
+    return pd.array(np.array(["x"]), dtype="str").dtype
+
+
+def _str_array(values: np.ndarray) -> Any:
+    """pandas' ``str`` array of a 1-D array of Python strings.
+
+    Through pyarrow when pandas stores ``str`` in it (pandas 3): ~18 us for a file's hits
+    against ~130 us for ``pd.array(values.astype(str), dtype="str")``, same array.
+    """
+    dtype = _str_dtype()
+    if getattr(dtype, "storage", None) == "pyarrow":
+        import pyarrow as pa
+        from pandas.arrays import ArrowStringArray
+
+        try:
+            arr = pa.array(values.astype(object), type=pa.large_string())
+            return ArrowStringArray(pa.chunked_array([arr]), dtype=dtype)
+        except (TypeError, pa.ArrowException):  # another pandas or pyarrow API: the slow way
+            pass
+    return pd.array(values.astype(str), dtype="str")
+_HIT_DTYPES = {"channel": np.int64, "record": np.int64, "onset_ns": np.int64,
+               "counts": np.int64, "clipped": np.bool_}
+
+
+@functools.cache
+def _hit_layout() -> tuple[pd.Index, list[tuple[Any, list[str], np.ndarray]]]:
+    """Column Index (built once) and the (dtype, names, placements) of the numeric blocks."""
+    groups: dict[Any, list[str]] = {}
+    for k in HIT_COLUMNS:
+        if k not in _STR_COLUMNS:
+            groups.setdefault(_HIT_DTYPES.get(k, np.float64), []).append(k)
+    layout = [(dt, names, np.array([HIT_COLUMNS.index(k) for k in names]))
+              for dt, names in groups.items()]
+    return pd.Index(HIT_COLUMNS), layout
 
 
 def _empty() -> pd.DataFrame:
