@@ -336,13 +336,17 @@ def _gather(x: np.ndarray, idx: np.ndarray, out: np.ndarray) -> None:
     """``out[:] = x[idx]`` as float64 (x: float64, or integer counts of a continuous trace)."""
     if x.dtype == out.dtype:
         np.take(x, idx, out=out)
-    else:  # exact: integer counts of up to 53 bits are float64 values
+    else:  # exact: integer counts of up to 32 bits are float64 values
         out[:] = x[idx]
 
 
 def _native_counts(x: np.ndarray) -> bool:
-    """Whether a continuous trace is measured on its integer counts (no float64 copy)."""
-    return x.dtype.kind in "iu" and x.dtype.itemsize <= 8
+    """Whether a continuous trace is measured on its integer counts (no float64 copy).
+
+    Up to 32 bits, where every count is a float64 value (int64 counts above 2**53 round, so
+    they go through the float64 copy and keep its results).
+    """
+    return x.dtype.kind in "iu" and x.dtype.itemsize <= 4
 
 
 def _abs_into(x: np.ndarray, buf: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

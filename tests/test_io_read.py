@@ -226,3 +226,64 @@ def test_gse2_reader_runs_isolated(tmp_path, monkeypatch):
     monkeypatch.setattr(rd, "_child_read", boom)
     with pytest.raises(InputError, match="decoder crashed"):
         aekit.read(path)
+
+
+# ---------------------------------------------------------------- direct plugin call, dtype
+def _same_stream(a: Stream, b: Stream) -> None:
+    assert len(a) == len(b)
+    for ta, tb in zip(a, b, strict=True):
+        assert ta.id == tb.id and ta.stats.starttime.ns == tb.stats.starttime.ns
+        assert ta.stats.sampling_rate == tb.stats.sampling_rate and ta.stats.npts == tb.stats.npts
+        assert ta.data.dtype == tb.data.dtype
+        np.testing.assert_array_equal(ta.data, tb.data)
+        assert ta.stats._format == tb.stats._format
+        for key in ("mseed", "sac", "seg2", "gse2"):
+            assert dict(ta.stats.get(key, {})) == dict(tb.stats.get(key, {})), key
+
+
+@pytest.mark.parametrize("fmt", ["MSEED", "SAC", "TSPAIR", "SLIST", "WAV", "SEGY"])
+def test_direct_reader_gives_what_obspy_read_gives(tmp_path, fmt):
+    """aekit.read calls the plugin's reader itself: the same traces as obspy.read."""
+    single = fmt in ("WAV", "SEGY", "SAC")  # one trace per file in these formats
+    st = _stream(1 if single else 3, 1e6 if fmt != "WAV" else 8000.0, n=4000)
+    if fmt in ("SAC", "SEGY"):
+        for tr in st:
+            tr.data = tr.data.astype(np.float32)
+    path = tmp_path / f"x.{fmt.lower()}"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        st.write(str(path), format=fmt)
+        kw = {"round_sampling_interval": False} if fmt == "SAC" else {}
+        ref = obspy.read(str(path), format=fmt, **kw)
+        back = aekit.read(path, dtype=None)
+    _same_stream(ref, back)
+
+
+def test_obspy_read_keywords_still_apply(tmp_path):
+    """starttime/endtime/dtype of obspy.read: the read goes through obspy.read and trims."""
+    path = tmp_path / "x.mseed"
+    st = _stream(2, 1e6, n=5000)
+    st.write(str(path), format="MSEED")
+    t = UTCDateTime(ns=T0_NS + 1_000_000)  # 1 ms in: 1000 samples cut
+    back = aekit.read(path, starttime=t)
+    assert all(tr.stats.starttime >= t for tr in back)
+    assert [tr.stats.npts for tr in back] == [tr.stats.npts for tr in st.copy().trim(starttime=t)]
+    assert all(tr.stats.aekit.start_ns == tr.stats.starttime.ns for tr in back)
+
+
+def test_dtype_of_the_samples(tmp_path):
+    path = tmp_path / "x.mseed"
+    st = _stream(2, 1e6)
+    st.write(str(path), format="MSEED", encoding="STEIM2")
+    assert all(tr.data.dtype == np.float64 for tr in aekit.read(path))  # the default
+    native = aekit.read(path, dtype=None)
+    assert all(tr.data.dtype == np.int32 for tr in native)
+    f32 = aekit.read(path, dtype="float32")
+    for a, b, c in zip(st, native, f32, strict=True):
+        np.testing.assert_array_equal(a.data, b.data)
+        assert c.data.dtype == np.float32
+        np.testing.assert_array_equal(c.data, a.data.astype(np.float32))
+    assert aekit.read(DATA / "sample.tradb", dtype=None)[0].data.dtype == np.float64
+    for bad in ("complex128", "no-such-type", object):
+        with pytest.raises(ParameterError, match="dtype"):
+            aekit.read(path, dtype=bad)
