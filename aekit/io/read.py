@@ -22,9 +22,9 @@ from typing import Any
 
 import numpy as np
 from obspy import Stream, Trace
-from obspy.core import AttribDict
 
 from aekit.errors import InputError, ParameterError
+from aekit.io._stats import plain_attribdict
 
 __all__ = ["RECORDER_EXTENSIONS", "detect_format", "expand_paths", "read"]
 
@@ -111,7 +111,7 @@ _OBSPY_READ_KEYWORDS = frozenset(
 )
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _plugin_reader(name: str) -> Any:
     """The ``readFormat`` function of ObsPy's waveform plugin ``name``, looked up once.
 
@@ -354,7 +354,7 @@ def _annotate(st: Stream, path: Path, layout: str | None, pretrigger: int | None
     rec = np.empty(len(st), dtype=np.int64)
     rec[order] = np.arange(1, len(st) + 1)
     for k, tr in enumerate(st):
-        tr.stats.aekit = AttribDict(
+        tr.stats.aekit = plain_attribdict(
             {"file": str(path), "channel": int(chans[k]),
              "record": int(rec[k]) if lay == "triggered" else -1, "layout": lay,
              "pretrigger": int(pretrigger or 0) if lay == "triggered" else 0,

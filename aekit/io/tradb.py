@@ -25,9 +25,9 @@ from typing import Any
 
 import numpy as np
 from obspy import Stream, Trace, UTCDateTime
-from obspy.core import AttribDict
 
 from aekit.errors import InputError, ParameterError
+from aekit.io._stats import plain_attribdict
 
 __all__ = ["is_tradb", "read_tradb"]
 
@@ -239,14 +239,14 @@ def read_tradb(
         tr.stats.starttime = UTCDateTime(ns=start_ns)
         tr.stats.channel = f"{int(chan):03d}"[-3:]
         tr.stats.station = "AE"
-        tr.stats.tradb = AttribDict(
+        tr.stats.tradb = plain_attribdict(
             {"trai": int(trai) if trai is not None else -1, "setid": int(setid),
              "time_ticks": int(time), "timebase": timebase, "param_id": int(pid),
              "status": status, "data_format": int(fmt) if fmt is not None else -1,
              "tr_mv": float(tr_mv or 0.0), "adc_uv": float(adc_uv or 0.0),
              "samples": int(nsamp)}
         )
-        tr.stats.aekit = AttribDict(
+        tr.stats.aekit = plain_attribdict(
             {"file": str(path), "channel": int(chan),
              "record": int(trai) if trai is not None else -1, "layout": "triggered",
              "pretrigger": pretrig, "threshold_v": thr_v, "start_ns": int(start_ns), "t0_ns": 0,
