@@ -789,8 +789,10 @@ def detect_hits(
     threshold_sample : int, optional
         For the automatic threshold of a continuous trace of at least 2x this many samples:
         the MAD of about this many samples spread over the trace (:func:`spread_sample`,
-        runs of 8; e.g. :data:`THRESHOLD_SAMPLE` = 16384) instead of all of them, ~2.5x
-        cheaper. None (default): the exact whole-trace MAD. Error bound in docs/features.md.
+        runs of 8; e.g. :data:`THRESHOLD_SAMPLE` = 16384) instead of all of them: cheaper
+        on untied float data (the exact MAD then partitions the whole trace), little on integer
+        counts (exact by counting). None (default): the exact whole-trace MAD. Error bound in
+        docs/features.md.
 
     Returns
     -------

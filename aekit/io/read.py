@@ -104,10 +104,11 @@ def _format_checks() -> tuple[tuple[str, Any], ...]:
     return tuple(checks)
 
 
-# obspy.read's own keywords (it trims, converts or decompresses after the format's reader):
+# obspy.read's own keywords (it trims, calibrates or decompresses after the format's reader):
 # with any of them the read goes through obspy.read, without them straight to the reader
+# (its dtype is aekit.read's own argument)
 _OBSPY_READ_KEYWORDS = frozenset(
-    {"starttime", "endtime", "nearest_sample", "dtype", "apply_calib", "check_compression"}
+    {"starttime", "endtime", "nearest_sample", "apply_calib", "check_compression"}
 )
 
 
