@@ -88,6 +88,9 @@ def _chain(files: list[Path], **options) -> dict:
         t_read += t1 - t0
         t_det += t2 - t1
         n_tr += len(st)
+        # aekit process reads each file in a function (aekit.batch.detect_file) whose stream
+        # is gone before the next read: holding it here would make every read fresh memory
+        del st
     t3 = time.perf_counter()
     hits = pd.concat(parts, ignore_index=True).sort_values(
         ["onset_ns", "channel"], kind="stable", ignore_index=True)
@@ -113,6 +116,8 @@ def _measure(files: list[Path], rounds: int, **options) -> dict:
         "chain_s": best_ch["total"],
         "chain_parts_s": {k: best_ch[k] for k in ("aekit_read", "detect_hits", "build_events")},
         "ratio_chain_over_obspy_read": best_ch["total"] / best_ob["total"],
+        # the same from each round's pair (the machine is shared: a spread, not one number)
+        "ratio_paired_rounds": [c["total"] / o["total"] for o, c in zip(ob, ch, strict=True)],
         "traces": best_ch["traces"], "hits": best_ch["hits"], "events": best_ch["events"],
         "all_rounds_s": {"obspy_read": [r["total"] for r in ob],
                          "chain": [r["total"] for r in ch]},
@@ -128,7 +133,7 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--quick", action="store_true", help="smaller data, 2 rounds (< 60 s)")
     ap.add_argument("--out", type=Path, default=DOCS, help="output directory (default docs/)")
     args = ap.parse_args(argv)
-    n_events, per_file, n_cont, rounds = (250, 50, 40, 2) if args.quick else (1000, 100, 200, 3)
+    n_events, per_file, n_cont, rounds = (250, 50, 40, 2) if args.quick else (1000, 100, 200, 5)
     load0 = os.getloadavg()[0]
     work = Path(tempfile.mkdtemp(prefix="aekit-bench-process-"))
     try:
@@ -175,7 +180,8 @@ def main(argv: list[str] | None = None) -> dict:
               f"(read {r['chain_parts_s']['aekit_read']:.2f}, detect "
               f"{r['chain_parts_s']['detect_hits']:.2f}, events "
               f"{r['chain_parts_s']['build_events']:.3f}), ratio "
-              f"{r['ratio_chain_over_obspy_read']:.2f}, {r['hits']} hits")
+              f"{r['ratio_chain_over_obspy_read']:.2f} (rounds {min(r['ratio_paired_rounds']):.2f}-"
+              f"{max(r['ratio_paired_rounds']):.2f}), {r['hits']} hits")
     return result
 
 

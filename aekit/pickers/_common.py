@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from aekit.errors import ParameterError
@@ -121,14 +123,15 @@ def aic_curve(x: np.ndarray) -> np.ndarray:
     view of a Fortran-ordered array.
     """
     m, n = x.shape
-    mean = x.mean(axis=1, keepdims=True)
+    # np.mean's own two steps (its sum, then division by the count), without its wrapper
+    mean = np.add.reduce(x, axis=1, keepdims=True)
+    mean /= n
     xc = np.empty((n, m))
     np.subtract(x.T, mean.T, out=xc)
     c1 = np.cumsum(xc, axis=0)
     np.multiply(xc, xc, out=xc)
     c2 = np.cumsum(xc, axis=0, out=xc)
-    k = np.arange(1, n, dtype=np.float64)[:, None]
-    ik, ir = 1.0 / k, 1.0 / (n - k)
+    k, ik, ir, kr = _split_weights(n)
     s1, s2 = c1[:-1], c2[:-1]  # views; the last rows (totals) stay untouched
     m2 = c1[-1:] - s1
     m2 *= ir
@@ -144,9 +147,19 @@ def aic_curve(x: np.ndarray) -> np.ndarray:
     curve = np.log(v1, out=v1)
     curve *= k
     lv2 = np.log(v2, out=v2)
-    lv2 *= n - k - 1
+    lv2 *= kr
     curve += lv2
     return curve.T
+
+
+@functools.lru_cache(maxsize=64)
+def _split_weights(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """k, 1/k, 1/(n-k) and n-k-1 as (n-1, 1) columns for the splits k = 1 .. n-1 (read-only)."""
+    k = np.arange(1, n, dtype=np.float64)[:, None]
+    out = (k, 1.0 / k, 1.0 / (n - k), n - k - 1)
+    for a in out:
+        a.flags.writeable = False
+    return out
 
 
 def parabolic(curve: np.ndarray, j: np.ndarray) -> np.ndarray:
