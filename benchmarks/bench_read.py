@@ -99,6 +99,8 @@ def run(quick: bool) -> dict:
                 "aekit.read": lambda p=p: aekit.read(p),
                 "obspy.read": lambda p=p: obspy.read(str(p)),
             }
+            if label == "mseed":  # the reader's int32 counts, as aekit process reads
+                fns["aekit.read(dtype=None)"] = lambda p=p: aekit.read(p, dtype=None)
             if label.startswith("tradb"):
                 def vread(p=p):
                     with vae.io.TraDatabase(str(p)) as db:
@@ -120,13 +122,14 @@ def chart(res: dict, path: Path) -> None:
     import matplotlib.pyplot as plt
 
     files = list(res["files"])
-    readers = ["aekit.read", "obspy.read", "vallenae TraDatabase.read"]
+    readers = ["aekit.read", "aekit.read(dtype=None)", "obspy.read",
+               "vallenae TraDatabase.read"]
     fig, ax = plt.subplots(figsize=(7.5, 4.2))
-    w = 0.26
+    w = 0.2
     for i, r in enumerate(readers):
         vals = [res["files"][f]["ms_per_1e6_samples"].get(r, np.nan) for f in files]
-        ax.bar(np.arange(len(files)) + (i - 1) * w, vals, w, label=r,
-               color=["C0", "C3", "C1"][i])
+        ax.bar(np.arange(len(files)) + (i - 1.5) * w, vals, w, label=r,
+               color=["C0", "C9", "C3", "C1"][i])
     ax.set_xticks(np.arange(len(files)), files)
     ax.set_ylabel("read time per 1e6 samples (ms)")  # < 10x span: linear
     ax.set_title("Reading recorder files (ratios in one run; obspy.read of .tradb uses aekit's "
