@@ -143,7 +143,7 @@ HEADLINES = (
      "checked aekit.read vs obspy.read on a FLAC .tradb (> 1: aekit faster)"),
     ("read", "files.mseed.ratio_aekit_vs_obspy", "the same on MiniSEED"),
     ("process", "triggered_tradb.ratio_chain_over_obspy_read",
-     "whole chain (read, pick, features, events, activity) vs obspy.read alone, .tradb, x"),
+     "whole chain (read, pick, features, events) vs obspy.read alone, .tradb, x"),
     ("process", "continuous_mseed.ratio_chain_over_obspy_read",
      "the same on continuous MiniSEED, x"),
     ("batch", "process_w1_over_read", "aekit process (1 worker, with part files) vs reading, x"),

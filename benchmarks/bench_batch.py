@@ -89,7 +89,9 @@ def main(argv=None) -> dict:
         t_write, files = _timed(lambda: write_mseed_files(
             work / "in", n_files, n_channels=8, duration_s=0.1, bursts_per_file=10, seed=1))
         size_mb = sum(p.stat().st_size for p in files) / 1e6
-        t_read, _ = _timed(lambda: [read(str(p)) for p in files])
+        read(str(files[0]))  # ObsPy's imports and plugin look-up out of the anchor
+        # each stream dropped before the next read (a list of all 200 would time fresh memory)
+        t_read, _ = _timed(lambda: [len(read(str(p))) for p in files])
         kw = {"task": task, "post": post, "window": 1.0, "progress": False}
         _warm(task, str(files[0]))  # first-call imports/JIT out of the timings, here ...
         # the chain alone, no engine: a plain loop over the files (parts, merge, events and
