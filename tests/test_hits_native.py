@@ -130,3 +130,21 @@ def test_process_chain_reads_counts_and_matches_float_reads(tmp_path):
         ref = detect_hits(st, run_t0_ns=t0)
         pd.testing.assert_frame_equal(hits, ref, check_exact=True)
         assert len(hits) > 10
+
+
+def test_mixed_types_and_triggered_counts(tmp_path):
+    """Int and float traces in one stream, and triggered integer records: the float64 hits."""
+    st = _counts_stream(np.int32, n_ch=4, seed=7)
+    st[1].data = st[1].data.astype(np.float64)  # one float trace among counts
+    st[2].data = st[2].data.astype(np.int16)
+    pd.testing.assert_frame_equal(detect_hits(st), detect_hits(_as_float(st)), check_exact=True)
+    # triggered ObsPy-format records of counts (read back with dtype=None): converted per record
+    path = tmp_path / "rec.mseed"
+    trig = _counts_stream(np.int32, n_ch=3, n=30_000, seed=8)
+    trig.write(str(path), format="MSEED")
+    native = aekit.read(path, layout="triggered", pretrigger=1024, dtype=None)
+    assert native[0].data.dtype == np.int32
+    ref = aekit.read(path, layout="triggered", pretrigger=1024)
+    got, want = detect_hits(native), detect_hits(ref)
+    assert len(want) == 3
+    pd.testing.assert_frame_equal(got, want, check_exact=True)
