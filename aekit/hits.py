@@ -969,6 +969,9 @@ def _assemble(parts: list[dict[str, np.ndarray]], run_t0_ns: int) -> pd.DataFram
 
 
 _STR_COLUMNS = ("file", "picker")
+# the non-float64 numeric columns of the hit table (the str columns are _STR_COLUMNS)
+_HIT_DTYPES = {"channel": np.int64, "record": np.int64, "onset_ns": np.int64,
+               "counts": np.int64, "clipped": np.bool_}
 
 
 @functools.cache
@@ -993,8 +996,6 @@ def _str_array(values: np.ndarray) -> Any:
         except (TypeError, pa.ArrowException):  # another pandas or pyarrow API: the slow way
             pass
     return pd.array(values.astype(str), dtype="str")
-_HIT_DTYPES = {"channel": np.int64, "record": np.int64, "onset_ns": np.int64,
-               "counts": np.int64, "clipped": np.bool_}
 
 
 @functools.cache
@@ -1010,13 +1011,5 @@ def _hit_layout() -> tuple[pd.Index, list[tuple[Any, list[str], np.ndarray]]]:
 
 
 def _empty() -> pd.DataFrame:
-    dtypes = {
-        "file": "str",
-        "channel": np.int64,
-        "record": np.int64,
-        "onset_ns": np.int64,
-        "counts": np.int64,
-        "picker": "str",
-        "clipped": bool,
-    }
+    dtypes = {**_HIT_DTYPES, **dict.fromkeys(_STR_COLUMNS, "str")}
     return pd.DataFrame({c: pd.Series(dtype=dtypes.get(c, np.float64)) for c in HIT_COLUMNS})

@@ -520,7 +520,7 @@ def read(
                 st = read_tradb(path, layout=layout, **kw)
         if not len(st):
             raise InputError(f"{path}: file holds no trace")
-        if not headonly:  # before the float64 conversion: integer samples cannot be NaN
+        if not headonly:  # before any dtype conversion: integer samples cannot be NaN
             st = _check(st, path, errors, allow_mixed_rates)
         if dtype is not None:
             for tr in st:
